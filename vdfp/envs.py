@@ -152,3 +152,8 @@ def env_dims(env_id: str, time_feature: bool = True) -> tuple[int, int]:
     """(observation dim as the agent sees it, action dim)."""
     spec = check_env_id(env_id)
     return spec.obs_dim + (1 if time_feature else 0), spec.action_dim
+
+
+def to_env_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Map a normalised action in [-1, 1] (the actor's tanh range) to the env's bounds."""
+    return low + (action + 1.0) * 0.5 * (high - low)
