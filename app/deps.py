@@ -1,0 +1,26 @@
+"""Shared concerns as FastAPI dependencies: the settings, the job manager, the metrics hub, the probe cache."""
+
+from __future__ import annotations
+
+from fastapi import Request
+
+from .jobs.manager import JobManager
+from .jobs.tailer import MetricsHub
+from .probe_cache import ProbeCache
+from .settings import Settings
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_manager(request: Request) -> JobManager:
+    return request.app.state.manager
+
+
+def get_hub(request: Request) -> MetricsHub:
+    return request.app.state.hub
+
+
+def get_probe_cache(request: Request) -> ProbeCache:
+    return request.app.state.probe_cache

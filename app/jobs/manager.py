@@ -1,0 +1,362 @@
+"""The job manager: one OS process per job, a cap on how many run, a queue for the rest, and honest states.
+
+Every state change happens on the event loop thread (routes call these methods directly, the monitor runs as a
+task), so no two changes interleave. A job's state comes only from what its process did:
+
+- exit after ``stop`` -> ``stopped``; exit during server shutdown -> ``interrupted``;
+- exit 0 with a final ``status: completed`` record -> ``completed``; any other exit (SIGKILL, a crash, exit 2
+  for a bad configuration) -> ``failed`` with the exit status and the tail of ``worker.log``.
+
+At start-up, jobs left ``running`` by an earlier server are reconciled: a worker that still lives (same pid and
+kernel start time) is stopped with SIGTERM so it writes a final checkpoint, and every such job becomes
+``interrupted`` (or ``stopped``, if a stop was pending; ``completed``, if it finished meanwhile). They resume from
+their latest checkpoint with ``POST /api/jobs/{id}/resume``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+from vdfp.config import TrainConfig
+
+from ..settings import REPO_ROOT, Settings
+from .demo import find_demo_runs
+from .store import JobRow, JobStore
+from .tailer import METRICS_FILE, MetricsHub
+
+log = logging.getLogger("vdfp.app.jobs")
+
+WORKER_LOG = "worker.log"
+PROGRESS_WRITE_INTERVAL_S = 1.0
+TICK_S = 0.1
+
+
+class JobNotFound(LookupError):
+    pass
+
+
+class JobConflict(RuntimeError):
+    """The request does not fit the job's state (HTTP 409)."""
+
+
+def _proc_start_time(pid: int) -> str | None:
+    """The kernel's start time of ``pid`` (field 22 of /proc/pid/stat), or None if gone or a zombie."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rfind(")") + 2:].split()
+    if fields[0] in ("Z", "X"):
+        return None
+    return fields[19]
+
+
+def _signal_group(pid: int, sig: int) -> None:
+    try:
+        os.killpg(pid, sig)  # start_new_session: the worker leads its own process group
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _log_tail(run_dir: Path, lines: int = 8) -> str:
+    try:
+        with open(run_dir / WORKER_LOG, "rb") as f:
+            f.seek(max(0, f.seek(0, 2) - 4096))
+            text = f.read().decode("utf-8", "replace")
+    except OSError:
+        return ""
+    return "\n".join(text.strip().splitlines()[-lines:])
+
+
+def _has_run(run_dir: Path) -> bool:
+    return (run_dir / METRICS_FILE).exists()
+
+
+def _resumable_checkpoint(run_dir: Path) -> Any:
+    from vdfp.checkpoint import latest_checkpoint
+
+    return latest_checkpoint(run_dir, resumable=True)
+
+
+class JobManager:
+    def __init__(self, settings: Settings, store: JobStore, hub: MetricsHub):
+        self.settings = settings
+        self.store = store
+        self.hub = hub
+        self._procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._kill_at: dict[str, float] = {}
+        self._progress_written: dict[str, tuple[float, int]] = {}
+        self._shutting_down = False
+
+    # -- lifecycle ------------------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Open the store, import the demo runs, reconcile what an earlier server left."""
+        self.settings.jobs_dir.mkdir(parents=True, exist_ok=True)
+        self.store.open()
+        for row in self.store.rows.values():
+            self.hub.register(row.id, row.run_dir)
+        self._import_demos()
+        self._reconcile()
+
+    async def run(self) -> None:
+        while True:
+            try:
+                self.tick()
+            except Exception:  # the monitor must outlive any one bad job
+                log.exception("job monitor tick failed")
+            await asyncio.sleep(TICK_S)
+
+    async def shutdown(self) -> None:
+        """SIGTERM every worker (each writes a final checkpoint), wait the grace period, then SIGKILL."""
+        self._shutting_down = True
+        for pid in [p.pid for p in self._procs.values()]:
+            _signal_group(pid, signal.SIGTERM)
+        deadline = time.monotonic() + self.settings.stop_grace_s
+        while self._procs and time.monotonic() < deadline:
+            self._reap()
+            await asyncio.sleep(0.05)
+        for proc in self._procs.values():
+            _signal_group(proc.pid, signal.SIGKILL)
+        for proc in self._procs.values():
+            proc.wait()
+        self._reap()
+        self.store.close()
+
+    # -- reads ----------------------------------------------------------------------------------------------
+
+    def get(self, job_id: str) -> JobRow:
+        row = self.store.rows.get(job_id)
+        if row is None:
+            raise JobNotFound(job_id)
+        return row
+
+    def list(self) -> list[JobRow]:
+        return list(self.store.rows.values())
+
+    @property
+    def running_count(self) -> int:
+        return len(self._procs)
+
+    # -- changes --------------------------------------------------------------------------------------------
+
+    def create(self, configs: list[TrainConfig], group: str | None = None) -> list[JobRow]:
+        rows = []
+        now = time.time()
+        for config in configs:
+            job_id = uuid.uuid4().hex[:12]
+            run_dir = self.settings.jobs_dir / job_id
+            run_dir.mkdir(parents=True)
+            resolved = config.resolved().model_dump(mode="json")
+            tmp = run_dir / "config.json.tmp"
+            tmp.write_text(json.dumps(resolved, indent=2))
+            tmp.replace(run_dir / "config.json")
+            rows.append(JobRow(id=job_id, status="queued", config=resolved, run_dir=str(run_dir), created=now,
+                               grp=group, progress={"step": 0, "total": resolved["steps"]}))
+        self.store.insert_many(rows)
+        for row in rows:
+            self.hub.register(row.id, row.run_dir)
+        self.hub.notify()
+        self._start_queued()
+        return [self.store.rows[r.id] for r in rows]
+
+    def stop(self, job_id: str) -> JobRow:
+        row = self._writable(job_id)
+        if row.status == "queued":
+            return self._update(job_id, status="stopped", finished=time.time())
+        if row.status != "running":
+            raise JobConflict(f"job {job_id} is {row.status}; only queued or running jobs can be stopped")
+        proc = self._procs.get(job_id)
+        if proc is None:
+            raise JobConflict(f"job {job_id} has no worker process")
+        _signal_group(proc.pid, signal.SIGTERM)
+        self._kill_at[job_id] = time.monotonic() + self.settings.stop_grace_s
+        return self._update(job_id, status="stopping")
+
+    def resume(self, job_id: str) -> JobRow:
+        row = self._writable(job_id)
+        if row.status not in ("stopped", "interrupted", "failed"):
+            raise JobConflict(
+                f"job {job_id} is {row.status}; only stopped, interrupted or failed jobs can be resumed")
+        if _has_run(Path(row.run_dir)) and _resumable_checkpoint(Path(row.run_dir)) is None:
+            raise JobConflict(f"job {job_id} has no resumable checkpoint (it ended before its first one)")
+        row = self._update(job_id, status="queued", resume=True, error=None, exit_code=None, finished=None)
+        self._start_queued()
+        return self.store.rows[job_id]
+
+    def patch(self, job_id: str, changes: dict[str, Any]) -> JobRow:
+        row = self._writable(job_id)
+        if row.status != "running":
+            raise JobConflict(f"job {job_id} is {row.status}; only a running job takes live changes")
+        from vdfp.control import write_control
+
+        control = {**(row.control or {}), **changes}
+        write_control(Path(row.run_dir), **control)
+        return self._update(job_id, control=control)
+
+    def delete(self, job_id: str) -> Path | None:
+        """Forget the job; returns the run folder for the caller to remove (off the event loop)."""
+        row = self._writable(job_id)
+        if row.status in ("running", "stopping"):
+            raise JobConflict(f"job {job_id} is {row.status}; stop it before deleting it")
+        self.store.delete(job_id)
+        self.hub.forget(job_id)
+        run_dir = Path(row.run_dir).resolve()
+        return run_dir if run_dir.parent == self.settings.jobs_dir.resolve() else None
+
+    # -- internals ------------------------------------------------------------------------------------------
+
+    def _writable(self, job_id: str) -> JobRow:
+        row = self.get(job_id)
+        if row.read_only:
+            raise JobConflict(f"job {job_id} is a read-only demo run")
+        return row
+
+    def _update(self, job_id: str, **changes: Any) -> JobRow:
+        row = self.store.update(job_id, **changes)
+        self.hub.notify()
+        return row
+
+    def tick(self) -> None:
+        self._reap()
+        now = time.monotonic()
+        for job_id, kill_at in list(self._kill_at.items()):
+            if now >= kill_at and job_id in self._procs:
+                log.warning("job %s ignored SIGTERM for %.0f s; SIGKILL", job_id, self.settings.stop_grace_s)
+                _signal_group(self._procs[job_id].pid, signal.SIGKILL)
+                del self._kill_at[job_id]
+        self._start_queued()
+        for job_id in list(self._procs):
+            self._write_progress(job_id)
+
+    def _reap(self) -> None:
+        for job_id, proc in list(self._procs.items()):
+            code = proc.poll()
+            if code is not None:
+                del self._procs[job_id]
+                self._kill_at.pop(job_id, None)
+                self.hub.set_active(job_id, False)
+                self._finish(job_id, code)
+
+    def _finish(self, job_id: str, code: int) -> None:
+        row = self.store.rows.get(job_id)
+        if row is None:
+            return
+        tail = self.hub.tail(job_id)
+        tail.poll()
+        final = tail.last_by_kind.get("status", {}).get("status")
+        error = None
+        if code == 0 and final == "completed":
+            status = "completed"
+        elif row.status == "stopping":
+            status = "stopped"
+        elif self._shutting_down:
+            status = "interrupted"
+        elif code == 0 and final == "stopped":
+            status = "stopped"  # someone else sent the worker SIGTERM
+        else:
+            status = "failed"
+            how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
+            error = f"worker {how}"
+            detail = _log_tail(Path(row.run_dir))
+            if detail:
+                error += ": " + detail
+        self._update(job_id, status=status, exit_code=code, error=error, finished=time.time(), pid=None,
+                     pid_start=None, **self._progress_fields(row))
+        self._progress_written.pop(job_id, None)
+
+    def _start_queued(self) -> None:
+        if self._shutting_down:
+            return
+        queued = sorted((r for r in self.store.rows.values() if r.status == "queued"),
+                        key=lambda r: (r.created, r.rev))
+        for row in queued:
+            if len(self._procs) >= self.settings.max_jobs:
+                break
+            self._spawn(row)
+
+    def _spawn(self, row: JobRow) -> None:
+        run_dir = Path(row.run_dir)
+        cmd = [sys.executable, "-m", "vdfp", "train", "--config", str(run_dir / "config.json"),
+               "--out", str(run_dir), "--no-progress"]
+        if _has_run(run_dir):  # a job that ran before continues from its latest checkpoint
+            cmd.append("--resume")
+        env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+                   PYTHONUNBUFFERED="1")
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT), env.get("PYTHONPATH")) if p)
+        try:
+            with open(run_dir / WORKER_LOG, "ab") as worker_log:
+                proc = subprocess.Popen(cmd, cwd=run_dir, env=env, stdin=subprocess.DEVNULL, stdout=worker_log,
+                                        stderr=subprocess.STDOUT, start_new_session=True, close_fds=True)
+        except OSError as exc:
+            self._update(row.id, status="failed", error=f"could not start the worker: {exc}",
+                         finished=time.time())
+            return
+        self._procs[row.id] = proc
+        self.hub.set_active(row.id, True)
+        self._update(row.id, status="running", pid=proc.pid, pid_start=_proc_start_time(proc.pid),
+                     started=time.time(), finished=None, attempts=row.attempts + 1)
+
+    def _progress_fields(self, row: JobRow) -> dict[str, Any]:
+        tail = self.hub.tail(row.id)
+        total = int(row.config.get("steps", 0))
+        train = tail.last_by_kind.get("train", {})
+        sps = train.get("sps") if isinstance(train.get("sps"), (int, float)) else None
+        step = tail.max_step
+        eta = (total - step) / sps if sps and row.id in self._procs and step < total else None
+        return {"progress": {"step": step, "total": total, "sps": sps, "eta_s": eta},
+                "last_metrics": dict(tail.last_by_kind)}
+
+    def _write_progress(self, job_id: str) -> None:
+        tail = self.hub.tail(job_id)
+        written_at, seq = self._progress_written.get(job_id, (0.0, 0))
+        now = time.monotonic()
+        if tail.last_seq != seq and now - written_at >= PROGRESS_WRITE_INTERVAL_S:
+            self._update(job_id, **self._progress_fields(self.store.rows[job_id]))
+            self._progress_written[job_id] = (now, tail.last_seq)
+
+    def _reconcile(self) -> None:
+        stale = [r for r in self.store.rows.values() if r.status in ("running", "stopping")]
+        alive = [r for r in stale if r.pid and r.pid_start and _proc_start_time(r.pid) == r.pid_start]
+        for row in alive:
+            log.warning("job %s: worker %d outlived the previous server; stopping it", row.id, row.pid)
+            _signal_group(row.pid, signal.SIGTERM)
+        deadline = time.monotonic() + self.settings.stop_grace_s
+        while time.monotonic() < deadline and any(_proc_start_time(r.pid) == r.pid_start for r in alive):
+            time.sleep(0.05)
+        for row in alive:
+            if _proc_start_time(row.pid) == row.pid_start:
+                _signal_group(row.pid, signal.SIGKILL)
+        for row in stale:
+            tail = self.hub.tail(row.id)
+            tail.poll()
+            final = tail.last_by_kind.get("status", {}).get("status")
+            status = "completed" if final == "completed" else "stopped" if row.status == "stopping" else "interrupted"
+            self._update(row.id, status=status, pid=None, pid_start=None, finished=time.time(),
+                         **self._progress_fields(row))
+
+    def _import_demos(self) -> None:
+        """Demo run folders become read-only ``completed`` jobs; rows of vanished demo folders are dropped."""
+        found = find_demo_runs(self.settings.demo_dirs)
+        for row in [r for r in self.store.rows.values() if r.read_only and r.id not in found]:
+            self.store.delete(row.id)
+        for job_id, (run_dir, config, created) in found.items():
+            current = self.store.rows.get(job_id)
+            if current is not None and current.run_dir == str(run_dir) and current.config == config:
+                continue
+            self.hub.register(job_id, run_dir)
+            row = JobRow(id=job_id, status="completed", config=config, run_dir=str(run_dir), created=created,
+                         read_only=True, grp="demo")
+            row.progress = {"step": 0, "total": int(config.get("steps", 0))}
+            self.store.insert(row)
+            self._update(job_id, **self._progress_fields(row))
