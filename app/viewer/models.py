@@ -25,7 +25,7 @@ class EnvModel:
     follow_body: int  # the body the camera follows ("torso" where there is one)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _build(env_id: str) -> EnvModel:
     import gymnasium as gym
 

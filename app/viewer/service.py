@@ -206,6 +206,12 @@ class ViewerService:
             self._views.move_to_end(key)
         return view
 
+    def open_view(self, key: str) -> dict[str, Any]:
+        """The state of view ``key``, created (with the default episode) if new."""
+        check_view_key(key)
+        with self._lock:
+            return self._view(key).snapshot()
+
     def view_state(self, key: str) -> dict[str, Any]:
         """The state of view ``key`` (``UnknownViewError`` if there is none)."""
         check_view_key(key)
