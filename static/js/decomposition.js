@@ -16,7 +16,7 @@ const TARGET_LABEL = { mc_truncated: 'G^L_t (truncated MC)', mc_full: 'G_t (full
 const ui = {};
 const state = {
   job: null, steps: [], followLatest: true, result: null, inFlight: false, queued: null, timer: null,
-  inputAt: null, episodeKey: null, cursor: null,
+  inputAt: null, episodeKey: null, cursor: null, cursorFrame: null, rendering: false, downloads: new Map(),
 };
 export const timings = []; // {what, ms}: input -> plot painted, for the benchmark
 
@@ -38,8 +38,9 @@ async function loadCheckpoints() {
   if (!id) return;
   let steps = [];
   try {
-    steps = listOf(await api.checkpoints(id), 'checkpoints')
-      .map((c) => (typeof c === 'number' ? c : c.step)).filter(Number.isFinite).sort((a, b) => a - b);
+    const list = listOf(await api.checkpoints(id), 'checkpoints');
+    state.downloads = new Map(list.filter((c) => c.download).map((c) => [String(c.step), c.download]));
+    steps = list.map((c) => (typeof c === 'number' ? c : c.step)).filter(Number.isFinite).sort((a, b) => a - b);
   } catch { /* no checkpoints yet */ }
   if (id !== state.job) return;
   const prev = ui.step.value;
@@ -52,11 +53,13 @@ async function loadCheckpoints() {
   }));
   ui.step.disabled = !steps.length;
   if (!steps.length) {
+    ui.download.hidden = true;
     showEmpty('No checkpoint yet: the view fills in at the job\'s first checkpoint.');
     return;
   }
   const latest = String(steps[steps.length - 1]);
   ui.step.value = state.followLatest || !steps.includes(Number(prev)) ? latest : prev;
+  syncDownload();
   if (ui.step.value !== prev || !state.result) request();
 }
 
@@ -124,6 +127,15 @@ function bandTraces(t, pred, color) {
 
 async function render(r, p) {
   const Plotly = await loadPlotly();
+  state.rendering = true;
+  try {
+    await draw(Plotly, r, p);
+  } finally {
+    state.rendering = false;
+  }
+}
+
+async function draw(Plotly, r, p) {
   state.result = r;
   const t = r.t ?? r.mc_full.map((_, i) => i);
   const isVd = Boolean(r.predicted);
@@ -147,6 +159,7 @@ async function render(r, p) {
     name: TARGET_LABEL.mc_full, hovertemplate: 't=%{x}: %{y:.3g}<extra>G_t</extra>' });
 
   const uirev = `${state.job}|${r.step}|${p.seed}`;
+  if (state.cursor !== null && !(state.cursor >= 0 && state.cursor <= t.length)) state.cursor = null;
   const shapes = state.cursor !== null ? [cursorShape(state.cursor)] : [];
   await Plotly.react(ui.plot, traces, baseLayout({
     uirevision: uirev,
@@ -196,14 +209,25 @@ async function render(r, p) {
     ['c', r.clip === null || r.clip === undefined ? 'no clip' : formatNumber(r.clip)],
     ['K', formatInt(r.samples)], ['checkpoint', `${formatSteps(r.step)} steps`],
   ];
-  ui.summary.replaceChildren(...items.flatMap(([k, v]) => {
+  ui.summary.replaceChildren(...items.map(([k, v]) => {
+    const pair = document.createElement('div');
     const dt = document.createElement('dt');
     dt.textContent = k;
     const dd = document.createElement('dd');
     dd.textContent = v;
     dd.dataset.key = k;
-    return [dt, dd];
+    pair.append(dt, dd);
+    return pair;
   }));
+}
+
+function syncDownload() {
+  const href = state.downloads.get(ui.step.value);
+  ui.download.hidden = !href;
+  if (href) {
+    ui.download.href = href;
+    ui.download.textContent = `Download checkpoint (${formatSteps(Number(ui.step.value))} steps)`;
+  }
 }
 
 function cursorShape(t) {
@@ -212,12 +236,18 @@ function cursorShape(t) {
 }
 
 /** Moves the shared time cursor (from a hover here, or from the 3D view). */
-export async function setCursor(t, { fromViewer = false } = {}) {
-  if (!state.result) return;
+export function setCursor(t, { fromViewer = false } = {}) {
+  if (!state.result || t === state.cursor) return;
+  // A cursor outside the episode (a late event about an earlier, longer one) would stretch the x-axis.
+  if (t !== null && !(t >= 0 && t <= (state.result.length ?? Infinity))) return;
   state.cursor = t;
-  const Plotly = await loadPlotly();
-  Plotly.relayout(ui.plot, { shapes: t === null ? [] : [cursorShape(t)] });
   if (!fromViewer && t !== null) viewer.seek(t);
+  if (state.cursorFrame) return; // one relayout per frame, however fast the 3D view plays
+  state.cursorFrame = requestAnimationFrame(() => {
+    state.cursorFrame = null;
+    if (state.rendering || !state.result) return;
+    window.Plotly.relayout(ui.plot, { shapes: state.cursor === null ? [] : [cursorShape(state.cursor)] });
+  });
 }
 
 function onFocus() {
@@ -228,7 +258,7 @@ function onFocus() {
   state.episodeKey = null;
   state.cursor = null;
   const job = id ? store.jobs.get(id) : null;
-  ui.title.textContent = job ? `— ${jobTitle(job)}` : '';
+  ui.title.textContent = job ? `— ${jobTitle(job)} · seed ${job.config?.seed ?? 0}` : '';
   updateApplyButton();
   if (!id) { showEmpty('Click a job\'s name in the list to explore it.'); return; }
   const clip = job.config?.clip;
@@ -259,6 +289,7 @@ export function initDecomposition() {
     clipOut: document.getElementById('probe-clip-value'), noclip: document.getElementById('probe-noclip'),
     applyClip: document.getElementById('probe-apply-clip'), summary: document.getElementById('probe-summary'),
     status: document.getElementById('probe-status'), title: document.getElementById('decomp-job'),
+    download: document.getElementById('probe-download'),
   });
   ui.clip.addEventListener('input', () => {
     state.inputAt = performance.now();
@@ -267,6 +298,7 @@ export function initDecomposition() {
   });
   ui.noclip.addEventListener('change', () => { syncClipLabel(); request(); });
   ui.step.addEventListener('change', () => {
+    syncDownload();
     state.followLatest = ui.step.value === String(state.steps[state.steps.length - 1]);
     request();
   });

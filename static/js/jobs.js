@@ -84,8 +84,8 @@ async function act(id, what) {
 
 function updateRow(row, job) {
   const c = job.config ?? {};
-  const title = jobTitle(job);
-  row.name.textContent = title;
+  const title = `${jobTitle(job)} · seed ${c.seed ?? 0}`;
+  row.name.textContent = jobTitle(job);
   row.name.title = `Explore ${title} (job ${job.id})`;
   row.swatch.style.background = algoColor(c.algo);
   row.checkLabel.querySelector('.sr-only').textContent = `Plot ${title}`;
@@ -98,7 +98,7 @@ function updateRow(row, job) {
   row.status.title = job.error ?? '';
   const badges = [];
   if (job.group) {
-    const g = el('span', { class: 'badge group', text: `group ${shortId(job.group)}`,
+    const g = el('span', { class: 'badge group', text: shortId(job.group),
       title: `comparison ${job.group}` });
     g.style.background = groupColor(job.group);
     badges.push(g);
@@ -106,8 +106,8 @@ function updateRow(row, job) {
   if (isReadonly(job)) badges.push(el('span', { class: 'badge demo', text: 'read-only demo' }));
   row.badges.replaceChildren(...badges);
 
-  row.detail.textContent = `${delayLabel(c)} · β ${c.beta ?? '–'} · c ${c.clip === null ? 'no clip' : c.clip ?? '–'}`;
-  row.detail.title = `job ${job.id}`;
+  row.detail.textContent = `seed ${c.seed ?? 0} · ${delayLabel(c)} · β ${c.beta ?? '–'} · c ${c.clip === null ? 'no clip' : c.clip ?? '–'}`;
+  row.detail.title = `${row.detail.textContent} · job ${job.id}`;
 
   const p = job.progress ?? {};
   const step = Number(p.step ?? 0);

@@ -10,7 +10,7 @@ import { formatInt } from './format.js';
 import { initJobs, renderJobs } from './jobs.js';
 import { initLaunch } from './launch.js';
 import { loadPlotly } from './plots.js';
-import { isReadonly, isTerminal, store } from './store.js';
+import { isReadonly, store } from './store.js';
 import { loadHistory, syncStream } from './stream.js';
 import { viewer } from './viewer.js';
 
@@ -19,13 +19,7 @@ let firstJobs = true;
 
 async function refreshJobs() {
   try {
-    const before = new Map([...store.jobs].map(([id, j]) => [id, j.status]));
     store.setJobs(listOf(await api.jobs(), 'jobs'));
-    // A job that just ended drops off the live stream: fetch its last records once.
-    for (const [id, job] of store.jobs) {
-      const was = before.get(id);
-      if (was && was !== job.status && isTerminal(job) && store.metrics.has(id)) loadHistory(id);
-    }
     if (firstJobs) {
       firstJobs = false;
       chooseDefaults();
@@ -91,6 +85,10 @@ function onLaunched(jobs) {
 async function boot() {
   initJobs({ refresh: refreshJobs });
   store.on('jobs', syncStream);
+  // A job that just ended drops off the live stream: fetch its last records once.
+  store.on('jobs', ({ ended }) => {
+    for (const id of ended ?? []) if (store.metrics.has(id)) loadHistory(id);
+  });
   store.on('selection', syncStream);
   store.on('focus', syncStream);
   store.on('status-record', () => refreshJobs());

@@ -34,7 +34,7 @@ export function shortId(id) {
 
 export function jobTitle(job) {
   const c = job.config ?? {};
-  return `${algoLabel(c.algo)} · ${c.env ?? '?'} · seed ${c.seed ?? 0}`;
+  return `${algoLabel(c.algo)} · ${c.env ?? '?'}`;
 }
 
 /**

@@ -72,11 +72,13 @@ class Store extends EventTarget {
 
   setJobs(list) {
     const changed = [];
+    const ended = [];
     const seen = new Set();
     for (const job of list) {
       seen.add(job.id);
       const old = this.jobs.get(job.id);
       if (!old || old.status !== job.status) changed.push(job.id);
+      if (old && !isTerminal(old) && isTerminal(job)) ended.push(job.id);
       this.jobs.set(job.id, job);
     }
     for (const id of [...this.jobs.keys()]) {
@@ -89,7 +91,7 @@ class Store extends EventTarget {
       }
     }
     this.order = [...list].sort(newestFirst).map((j) => j.id);
-    this.emit('jobs', { changed });
+    this.emit('jobs', { changed, ended });
   }
 
   upsertJob(job) {

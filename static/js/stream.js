@@ -45,21 +45,26 @@ function parse(event) {
   try { return JSON.parse(event.data); } catch { return null; }
 }
 
-/** Re-aims the stream at the jobs now watched; fetches what each one misses. */
+/**
+ * Re-aims the stream at the jobs now watched. Live jobs come over the stream from the record after the last one
+ * held (the `cursor` query, `@<rev>,<job>:<seq>,...`, docs in app/routers/events.py); ended jobs are fetched once.
+ */
 export function syncStream() {
   const ids = store.watched();
+  const live = ids.filter((id) => !isTerminal(store.jobs.get(id))).sort();
   for (const id of ids) {
     const m = store.metricsOf(id);
-    if (!m.loaded) loadHistory(id);
+    if (!m.loaded && !live.includes(id)) loadHistory(id);
   }
-  const live = ids.filter((id) => !isTerminal(store.jobs.get(id))).sort();
   const key = live.join(',');
   if (key === sourceKey) return;
   sourceKey = key;
   if (source) source.close();
   source = null;
   if (!live.length) return;
-  source = new EventSource(`/api/events?jobs=${live.map(encodeURIComponent).join(',')}`);
+  const cursor = `@0${live.map((id) => `,${id}:${store.metricsOf(id).lastSeq}`).join('')}`;
+  source = new EventSource(`/api/events?jobs=${live.map(encodeURIComponent).join(',')}`
+    + `&cursor=${encodeURIComponent(cursor)}`);
   const handle = (e) => {
     const data = parse(e);
     if (!data) return;
@@ -68,15 +73,10 @@ export function syncStream() {
   };
   source.onmessage = handle;
   source.addEventListener('metric', handle);
-  source.addEventListener('metrics', handle);
   source.addEventListener('job', (e) => {
     const job = parse(e);
-    if (job && job.id !== undefined) store.upsertJob(job);
+    if (job && job.id !== undefined && store.jobs.has(job.id)) store.upsertJob(job);
   });
-  source.onopen = () => {
-    // A fresh connection may have missed records since the last one: fill the gap from the history route.
-    for (const id of live) loadHistory(id);
-  };
 }
 
 /** Jobs that ended drop off the stream; fetch their last records once. */

@@ -1,0 +1,157 @@
+"""A real server and a real browser for the dashboard's tests.
+
+The server is ``uvicorn app.main:app`` in a subprocess on a free port, with its data directory in a temporary
+folder; the browser is Debian's Chromium driven by Playwright, with a fresh profile and every background
+service that would reach the internet switched off. Screenshots go to ``test-artifacts/`` (git-ignored).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "test-artifacts"
+CHROMIUM = os.environ.get("VDFP_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--disable-quic", "--no-first-run",
+]
+LOCAL_HOSTS = {"127.0.0.1"}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    url: str
+    data_dir: Path
+    process: subprocess.Popen
+    log: Path
+
+    def get(self, path: str) -> bytes:
+        with urllib.request.urlopen(self.url + path, timeout=10) as r:
+            return r.read()
+
+
+def start_server(data_dir: Path, max_jobs: int = 2, extra_env: dict[str, str] | None = None) -> Server:
+    port, viewer_port = free_port(), free_port()
+    log = data_dir / "server.log"
+    env = {**os.environ, "VDFP_DATA_DIR": str(data_dir), "VDFP_MAX_JOBS": str(max_jobs),
+           "VDFP_VIEWER_PORT": str(viewer_port), "VDFP_REPO_DEMOS": "0", "OMP_NUM_THREADS": "1",
+           "PYTHONPATH": str(REPO), **(extra_env or {})}
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(port),
+             "--log-level", "warning"],
+            cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    server = Server(f"http://127.0.0.1:{port}", data_dir, proc, log)
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            server.get("/api/health")
+            return server
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                stop_server(server)
+                raise RuntimeError(f"server did not start:\n{log.read_text()[-3000:]}") from None
+            time.sleep(0.2)
+
+
+def stop_server(server: Server) -> None:
+    """SIGTERM lets the app stop its workers (each writes a final checkpoint); then the whole group goes."""
+    proc = server.process
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            pass
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(timeout=10)
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    s = start_server(tmp_path_factory.mktemp("vdfp-data"))
+    try:
+        yield s
+    finally:
+        stop_server(s)
+
+
+@pytest.fixture(scope="session")
+def browser_context() -> Iterator[object]:
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"no Chromium at {CHROMIUM} (scripts/setup.sh --with-browser installs it)")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with tempfile.TemporaryDirectory(prefix="vdfp-chromium-") as profile, sync_api.sync_playwright() as p:
+        context = p.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
+            viewport={"width": 1280, "height": 800})
+        try:
+            yield context
+        finally:
+            context.close()
+
+
+@dataclass
+class PageWatch:
+    """What a page did: every request's URL, console errors, uncaught exceptions."""
+
+    requests: list[str] = field(default_factory=list)
+    console_errors: list[str] = field(default_factory=list)
+    page_errors: list[str] = field(default_factory=list)
+
+    def external_requests(self) -> list[str]:
+        out = []
+        for url in self.requests:
+            parts = urlsplit(url)
+            if parts.scheme in ("data", "blob", "about"):
+                continue
+            if parts.hostname not in LOCAL_HOSTS:
+                out.append(url)
+        return out
+
+    def errors(self, allowed: tuple[str, ...] = ()) -> list[str]:
+        return [e for e in self.console_errors + self.page_errors if not any(a in e for a in allowed)]
+
+
+@pytest.fixture
+def page(browser_context) -> Iterator[tuple[object, PageWatch]]:
+    watch = PageWatch()
+    pg = browser_context.new_page()
+    pg.set_viewport_size({"width": 1280, "height": 800})
+    pg.on("request", lambda r: watch.requests.append(r.url))
+    pg.on("websocket", lambda ws: watch.requests.append(ws.url))
+    pg.on("console", lambda m: watch.console_errors.append(m.text) if m.type == "error" else None)
+    pg.on("pageerror", lambda e: watch.page_errors.append(str(e)))
+    try:
+        yield pg, watch
+    finally:
+        pg.close()
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    ARTIFACTS.mkdir(exist_ok=True)
+    return ARTIFACTS

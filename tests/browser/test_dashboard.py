@@ -1,0 +1,150 @@
+"""The dashboard in a real browser against a real server: launch a comparison, watch it, stop a run, change
+beta live, and see the value probe answer the clip slider. Tiny training configurations keep it to a minute."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+# A comparison that trains in well under a minute on two shared cores.
+TINY = {"steps": "2000", "collect_steps": "200", "pretrain_steps": "300", "max_length": "64",
+        "batch_size": "16", "eval_every": "0", "checkpoint_every": "500", "log_every": "100"}
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def curve_points(pg) -> dict[str, int]:
+    """Points of each legend trace of the learning-curve chart, by name."""
+    return pg.evaluate("""() => Object.fromEntries((document.getElementById('curves-plot').data || [])
+        .filter(t => t.showlegend !== false).map(t => [t.name, t.x.length]))""")
+
+
+def wait_for(predicate, timeout: float, what: str, interval: float = 0.25):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:.0f}s waiting for {what}")
+        time.sleep(interval)
+
+
+def probe_band(pg) -> dict[str, list[float]]:
+    return pg.evaluate("""() => {
+        const d = document.getElementById('decomp-plot').data;
+        const band = d.find(t => t.name.includes('10–90%'));
+        const mean = d.find(t => t.name === 'U(P(s,a)) mean');
+        const n = mean.y.length;
+        return {mean: mean.y, hi: band.y.slice(0, n), lo: band.y.slice(n).reverse()};
+    }""")
+
+
+def fill_form(pg, fields: dict[str, str]) -> None:
+    pg.evaluate("document.getElementById('launch-panel').open = true")
+    pg.locator(".advanced > summary").click()
+    for name, value in fields.items():
+        pg.fill(f"#f-{name}", value)
+
+
+def test_comparison_grows_live_stops_and_probe_follows_clip(server, page, artifacts):
+    pg, watch = page
+    pg.goto(server.url + "/")
+    pg.wait_for_selector("body[data-form-ready]")
+
+    # Launch VD-DDPG and DDPG side by side.
+    pg.select_option("#f-env", "InvertedPendulum-v5")
+    pg.select_option("#f-delay_mode", "sparse")
+    pg.fill("#f-delay", "")
+    pg.locator("[data-field=delay] input.num").fill("16")
+    pg.check("#f-algo-vd-ddpg")
+    pg.check("#f-algo-ddpg")
+    pg.fill("#f-seeds", "0")
+    fill_form(pg, TINY)
+    pg.click("#launch-submit")
+    rows = pg.locator("#job-list li[data-job]")
+    wait_for(lambda: rows.count() == 2, 20, "two jobs in the list")
+    jobs = json.loads(server.get("/api/jobs"))
+    assert {j["config"]["algo"] for j in jobs} == {"vd-ddpg", "ddpg"}
+    assert len({j["group"] for j in jobs}) == 1 and jobs[0]["group"]
+    assert all(j["config"]["delay"] == 16 and j["config"]["steps"] == 2000 for j in jobs)
+    assert pg.locator("#job-list .badge.group").count() == 2
+    by_algo = {j["config"]["algo"]: j["id"] for j in jobs}
+
+    # Both curves gain points from the live stream.
+    first = wait_for(lambda: (p := curve_points(pg)) and len(p) == 2 and min(p.values()) >= 2 and p,
+                     90, "both learning curves to have points")
+    wait_for(lambda: (p := curve_points(pg)) and all(p.get(k, 0) > v for k, v in first.items()),
+             90, f"both curves to grow beyond {first}")
+    assert any("VD-DDPG" in k for k in first) and any(k.startswith("DDPG") for k in first)
+
+    # Explore the VD-DDPG job and change beta while it runs.
+    vd_row = pg.locator(f"#job-list li[data-job='{by_algo['vd-ddpg']}']")
+    vd_row.locator(".job-name").click()
+    pg.wait_for_selector("#live-beta-apply:not([disabled])", timeout=30_000)
+    pg.fill("#live-beta", "2")  # log10: beta = 100
+    pg.click("#live-beta-apply")
+    pg.wait_for_function("Number(document.getElementById('diag-plot').dataset.controls || 0) >= 1",
+                         timeout=60_000)
+    patched = json.loads(server.get(f"/api/jobs/{by_algo['vd-ddpg']}/metrics"))
+    assert any(r["kind"] == "control" and r.get("beta") == 100 for r in patched)
+
+    # Stop the DDPG run and see its status change.
+    dd_row = pg.locator(f"#job-list li[data-job='{by_algo['ddpg']}']")
+    dd_row.locator(".act-stop").click()
+    dd_row.locator(".badge.status", has_text="stopped").wait_for(timeout=60_000)
+    assert dd_row.locator(".act-resume").is_visible()
+    assert json.loads(server.get(f"/api/jobs/{by_algo['ddpg']}"))["status"] == "stopped"
+
+    # The decomposition view: c = 0 gives one deterministic value per step, a wide c a band.
+    pg.wait_for_function("Number(document.getElementById('decomp-plot').dataset.revision || 0) >= 1",
+                         timeout=90_000)
+
+    def set_clip(value: str) -> dict[str, list[float]]:
+        before = pg.evaluate("Number(document.getElementById('decomp-plot').dataset.revision)")
+        pg.fill("#probe-clip", value)
+        pg.wait_for_function(
+            f"Number(document.getElementById('decomp-plot').dataset.revision) > {before}"
+            f" && document.querySelector('#probe-summary dd[data-key=c]')?.textContent === '{value}'",
+            timeout=30_000)
+        return probe_band(pg)
+
+    flat = set_clip("0")
+    wide = set_clip("1.5")
+    assert max(h - lo for h, lo in zip(flat["hi"], flat["lo"])) < 1e-6
+    assert max(h - lo for h, lo in zip(wide["hi"], wide["lo"])) > 1e-4
+    assert wide["mean"] != flat["mean"]
+    assert pg.locator("#probe-summary dd[data-key=RMSE]").text_content() not in ("", "–")
+
+    pg.locator(".decomposition").scroll_into_view_if_needed()
+    pg.screenshot(path=str(artifacts / "dashboard-1280x800-decomposition.png"))
+    for width, height in ((1280, 800), (1920, 1080)):
+        pg.set_viewport_size({"width": width, "height": height})
+        pg.evaluate("document.querySelector('.main').scrollTo(0, 0)")
+        pg.wait_for_timeout(700)
+        pg.screenshot(path=str(artifacts / f"dashboard-{width}x{height}.png"))
+
+    assert watch.external_requests() == []
+    assert watch.errors() == []
+
+
+def test_invalid_value_is_named_beside_its_field(server, page):
+    pg, watch = page
+    before = len(json.loads(server.get("/api/jobs")))
+    pg.goto(server.url + "/")
+    pg.wait_for_selector("body[data-form-ready]")
+    pg.evaluate("document.getElementById('launch-panel').open = true")
+    pg.check("#f-algo-vd-ddpg")
+    pg.uncheck("#f-algo-ddpg")
+    pg.fill("#f-steps", "-5")
+    pg.click("#launch-submit")
+    error = pg.locator("#err-steps")
+    error.wait_for(state="visible", timeout=10_000)
+    assert "greater than 0" in error.text_content()
+    assert pg.get_attribute("#f-steps", "aria-invalid") == "true"
+    assert len(json.loads(server.get("/api/jobs"))) == before
+    # The only console error is the browser's own note of the 422 it was meant to get.
+    assert watch.errors(allowed=("status of 422",)) == []
+    assert watch.external_requests() == []
