@@ -28,9 +28,9 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def _none_or(cast):
+def _none_or(cast, words=("none", "null")):
     def parse(text: str):
-        if text.lower() in ("none", "null", "inf", "off"):
+        if text.lower() in words:
             return None
         return cast(text)
 
@@ -53,7 +53,8 @@ def _add_config_flags(parser: argparse.ArgumentParser) -> None:
             kwargs["choices"] = list(typing.get_args(base))
         else:
             cast = base if base in (int, float, str) else str
-            kwargs["type"] = _none_or(cast) if optional else cast
+            words = ("none", "null", "inf", "off") if name == "clip" else ("none", "null")  # c = inf: no clip
+            kwargs["type"] = _none_or(cast, words) if optional else cast
             kwargs["metavar"] = "N" if cast is int else "X" if cast is float else "S"
         parser.add_argument(_flag(name), **kwargs)
 
@@ -73,7 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("checkpoint", type=Path, help="a ckpt/step_<N> folder")
     evaluate.add_argument("--episodes", type=int, default=5)
     evaluate.add_argument("--seed", type=int, default=0)
-    evaluate.add_argument("--clip", type=_none_or(float), default=argparse.SUPPRESS,
+    evaluate.add_argument("--clip", type=_none_or(float, ("none", "null", "inf", "off")), default=argparse.SUPPRESS,
                           help="clip c of the probe (default: the run's)")
     evaluate.add_argument("--samples", type=int, default=32, help="latent draws K of the probe")
 

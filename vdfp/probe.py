@@ -118,15 +118,17 @@ class ValueProbe:
 
     @torch.no_grad()
     def predictions(self, episode: Episode, clip: float | None, samples: int, noise_seed: int = 0) -> np.ndarray:
-        """[K, T] predicted returns U(Dec(eps_k, s_t, a_t)); ``clip == 0`` gives one deterministic row."""
+        """[K, T] predicted returns U(Dec(eps_k, s_t, a_t)); ``clip == 0`` gives one deterministic row.
+
+        The same K draws are used at every t (common random numbers): each t still sees K independent draws of
+        Clip(N(0, I), -c, c), and the band moves coherently along the episode when c changes."""
         agent = self.agent
         conditions = torch.from_numpy(np.concatenate([episode.obs, episode.actions], axis=1))
         if clip == 0:
             samples = 1
         generator = torch.Generator().manual_seed(noise_seed)
-        eps = clipped_noise((samples, episode.length, agent.config.z_dim), clip, generator)
-        rows = conditions.expand(samples, -1, -1).reshape(samples * episode.length, -1)
-        return agent.predict_return(rows, eps.reshape(samples * episode.length, -1)).view(samples, -1).numpy()
+        eps = clipped_noise((samples, agent.config.z_dim), clip, generator)
+        return agent.predict_return_samples(conditions, eps).numpy()
 
     def evaluate(self, episode: Episode, clip: float | None = 0.2, samples: int = 32,
                  noise_seed: int = 0) -> dict[str, Any]:

@@ -167,6 +167,24 @@ class VDDDPG:
         """Q~(s, a) = U(P(s, a, eps)) with m~ = Dec(eps, s, a) and eps clipped by the caller."""
         return self.return_model(self.vae.decoder(conditions, eps))
 
+    @torch.no_grad()
+    def predict_return_samples(self, conditions: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """U(P(s_t, a_t, eps_k)) for conditions [T, D] and noise [K, z] (the same K draws at every t) or [K, T, z]
+        -> [K, T]. Equal to :meth:`predict_return` row by row, computed faster: the condition stream once per t,
+        the latent stream once per draw, and for a linear U the decoder's last layer folded into U (both are
+        linear: ``w_U (W h + b) + b_U = (w_U W) h + (w_U b + b_U)``)."""
+        decoder, u = self.vae.decoder, self.return_model
+        gate = torch.sigmoid(decoder.gate.condition(conditions))  # [T, 200]
+        latent = F.relu(decoder.gate.main(eps))  # [K, 200] or [K, T, 200]
+        if latent.dim() == 2:
+            latent = latent[:, None, :]
+        hidden = F.relu(decoder.fc(gate * latent), inplace=True)  # [K, T, 400]
+        if u.hidden is None:
+            weight = u.out.weight @ decoder.out.weight  # [1, 400]
+            bias = u.out.weight @ decoder.out.bias + u.out.bias
+            return (hidden @ weight.T).squeeze(-1) + bias
+        return u(decoder.out(hidden))
+
     # ---- Eq. 7 ----
     def update_actor(self, obs: torch.Tensor) -> float:
         """Ascend U(Dec(eps, s, pi(s))): the gradient flows through U and the decoder into the actor only."""
