@@ -60,7 +60,8 @@ class TrainConfig(BaseModel):
     lr_return: float = Field(5e-4, gt=0, le=1, description="learning rate of the representation and return model")
 
     # Shared
-    lr_actor: float | None = Field(None, gt=0, le=1, description="actor learning rate (null: 2.5e-4 vd-ddpg, 1e-4 ddpg)")
+    lr_actor: float | None = Field(
+        None, gt=0, le=1, description="actor learning rate (null: 2.5e-4 vd-ddpg, 1e-4 ddpg)")
     lr_critic: float = Field(1e-3, gt=0, le=1, description="DDPG critic learning rate")
     tau: float = Field(1e-3, gt=0, le=1, description="DDPG target update rate")
     gamma: float = Field(0.99, gt=0, le=1, description="discount factor")

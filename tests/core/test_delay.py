@@ -95,7 +95,8 @@ def test_allow_list_dims_match_the_real_envs(env_id):
     assert env.spec.max_episode_steps == spec.max_episode_steps
 
 
-@pytest.mark.parametrize("bad", ["CartPole-v1", "gymnasium.envs.mujoco:HalfCheetahEnv", "os:system", "", "halfcheetah-v5"])
+@pytest.mark.parametrize(
+    "bad", ["CartPole-v1", "gymnasium.envs.mujoco:HalfCheetahEnv", "os:system", "", "halfcheetah-v5"])
 def test_only_allow_listed_ids_reach_gymnasium(bad):
     with pytest.raises(ValueError, match="unknown env"):
         check_env_id(bad)

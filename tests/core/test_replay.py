@@ -49,7 +49,7 @@ def test_segments_of_the_open_episode_are_not_sampled():
     rng = np.random.default_rng(1)
     replay = Replay(3, 1, 1000)
     fill(replay, [50], rng)
-    for t in range(30):  # an episode still running
+    for _ in range(30):  # an episode still running
         replay.add(np.zeros(3), np.zeros(1), 0.0, np.zeros(3), False, False)
     starts = replay.sample_segment_starts(rng, 10_000)
     assert starts.min() >= 0 and starts.max() < 50
