@@ -22,7 +22,9 @@ class Received:
 
     windows: int = 0
     bytes: int = 0
-    messages: list[dict[str, Any]] = field(default_factory=list)
+    messages: list[dict[str, Any]] = field(default_factory=list)  # may be cleared by the caller
+    all_messages: list[dict[str, Any]] = field(default_factory=list)  # kept only with keep_all
+    keep_all: bool = False
 
     def of_type(self, name: str) -> list[dict[str, Any]]:
         return [m for m in self.messages if m.get("type") == name]
@@ -88,6 +90,8 @@ class WireClient:
             self.received.windows += 1
             self.received.bytes += len(payload)
             self.received.messages.extend(messages)
+            if self.received.keep_all:
+                self.received.all_messages.extend(messages)
             yield messages
 
     def receive_for(self, seconds: float) -> Received:
