@@ -8,6 +8,7 @@ cases after a final checkpoint.
 
 from __future__ import annotations
 
+import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -69,6 +70,8 @@ class Trainer:
         self.step = 0
         self.episode = 0
         self.rng = np.random.default_rng(c.seed)
+        for stale in Path(self.run.path, "ckpt").glob(".tmp_step_*"):  # left by a worker killed mid-write
+            shutil.rmtree(stale, ignore_errors=True)
         if resume:
             self._resume()
         else:

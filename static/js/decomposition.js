@@ -89,6 +89,7 @@ async function send(p) {
     const result = await api.valueProbe(id, p);
     if (id !== state.job) return;
     await render(result, p);
+    await new Promise((resolve) => requestAnimationFrame(() => resolve())); // counted once painted
     const now = performance.now();
     const ms = state.inputAt !== null ? now - state.inputAt : now - t0;
     state.inputAt = null;

@@ -2,7 +2,7 @@
 // plotly.js (4.8 MB) is loaded after the list is painted.
 
 import { api, listOf, setToken } from './api.js';
-import { initCurves } from './curves.js';
+import { curveTraces, drawTraces, initCurves } from './curves.js';
 import { initDecomposition, setCursor, timings } from './decomposition.js';
 import { initDelayTable } from './delay_table.js';
 import { initDiagnostics } from './diagnostics.js';
@@ -24,6 +24,7 @@ async function refreshJobs() {
       firstJobs = false;
       chooseDefaults();
       performance.mark('vdfp:jobs-listed');
+      requestAnimationFrame(() => setTimeout(() => performance.mark('vdfp:jobs-painted'), 0));
     }
   } catch (err) {
     setServerStatus(`server unreachable: ${err.message}`, true);
@@ -115,6 +116,6 @@ async function boot() {
 }
 
 // For the benchmark and for debugging from the console.
-window.vdfp = { store, timings, setCursor };
+window.vdfp = { store, timings, setCursor, curves: { curveTraces, drawTraces } };
 
 boot();

@@ -9,6 +9,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
+from app.viewer.models import env_model
 from app.viewer.playback import Playback, Track
 from app.viewer.service import check_view_key, parse_connection_path
 from app.viewer.wire_client import WireClient
@@ -36,9 +37,9 @@ def test_a_viser_client_sees_the_scene_and_the_poses_move(viewer, cheetah_episod
     with WireClient(ws_url(viewer, "k1")) as client:
         assert client.receive_until(lambda r: len(r.of_type("SetPositionMessage")) >= 7 * 10)
         got = client.received
-        meshes = {m["name"] for m in got.of_type("MeshMessage")}
-        assert meshes == {f"/vdfp/b{b}/g{g}" for g, b in enumerate([1, 1, 2, 3, 4, 5, 6, 7]) if g} | {
-            "/vdfp/b1/g1", "/vdfp/b1/g2"} - {"/vdfp/b0/g0"} or len(meshes) == 8
+        model = env_model("HalfCheetah-v5").model
+        meshes = {m["name"] for m in got.of_type("MeshMessage")}  # the capsules
+        assert meshes == {f"/vdfp/b{model.geom_bodyid[g]}/g{g}" for g in range(1, model.ngeom)}
         assert [m["name"] for m in got.of_type("GridMessage")] == ["/vdfp/b0/g0"]
         theme = got.of_type("ThemeConfigurationMessage")
         assert theme and theme[-1]["show_share_button"] is False
