@@ -1,0 +1,68 @@
+"""The viewer's HTTP routes in the app: address, loading a job's episode, the shared cursor, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+JOB = "demo-pend"
+
+
+def test_the_address_points_at_a_running_viewer_on_loopback(api) -> None:
+    body = api.get("/api/viewer", params={"view": "tab-1"}).json()
+    assert body["running"] and body["host"] == "127.0.0.1" and body["port"] > 0
+    assert body["view_url"] == f"http://testserver:{body['port']}/?websocket=ws://testserver:{body['port']}/view/tab-1"
+    assert api.get("/api/viewer").json()["view_url"] is None
+
+
+def test_loading_a_jobs_episode_and_moving_the_cursor(api) -> None:
+    response = api.post("/api/viewer/episode", json={"job": JOB, "seed": 3, "view": "tab-2", "samples": 4})
+    assert response.status_code == 200, response.text
+    loaded = response.json()
+    assert (loaded["job"], loaded["step"], loaded["seed"], loaded["env"]) == (JOB, 0, 3, "InvertedPendulum-v5")
+    assert loaded["length"] >= 1 and loaded["dt"] == pytest.approx(0.04)
+    state = api.get("/api/viewer/views/tab-2").json()
+    assert state["length"] == loaded["length"]
+    assert state["episode"] == {"job": JOB, "step": 0, "seed": 3, "algo": "vd-ddpg", "env": "InvertedPendulum-v5"}
+    moved = api.put("/api/viewer/views/tab-2/cursor", json={"t": 1, "playing": False}).json()
+    assert (moved["t"], moved["playing"]) == (1, False)
+    clamped = api.put("/api/viewer/views/tab-2/cursor", json={"t": 10**6}).json()
+    assert clamped["t"] == loaded["length"]
+    # the episode with the latest checkpoint (step null) into every view
+    assert api.post("/api/viewer/episode", json={"job": JOB}).json()["view"] is None
+
+
+def test_the_event_stream_sends_the_cursor(api) -> None:
+    api.put("/api/viewer/views/tab-3/cursor", json={"t": 0, "playing": False})
+    with api.stream("GET", "/api/viewer/views/tab-3/events") as response:
+        assert response.headers["content-type"].startswith("text/event-stream")
+        lines = response.iter_lines()
+        event = next(line for line in lines if line.startswith("event:"))
+        data = next(line for line in lines if line.startswith("data:"))
+    assert event.strip() == "event: cursor"
+    assert json.loads(data[5:])["view"] == "tab-3"
+
+
+@pytest.mark.parametrize("body, status, field", [
+    ({"job": "no-such-job"}, 404, "job_id"),
+    ({"job": JOB, "step": 999}, 404, "step"),
+    ({"job": JOB, "seed": -1}, 422, "seed"),
+    ({"job": JOB, "seed": 2**31}, 422, "seed"),
+    ({"job": JOB, "view": "../x"}, 422, "view"),
+    ({"job": "../../etc"}, 422, "job"),
+    ({"job": JOB, "samples": 0}, 422, "samples"),
+    ({"job": JOB, "extra": 1}, 422, "extra"),
+])
+def test_bad_episode_requests_get_a_4xx_naming_the_field(api, body, status, field) -> None:
+    response = api.post("/api/viewer/episode", json=body)
+    assert response.status_code == status, response.text
+    assert field in json.dumps(response.json()["detail"])
+
+
+def test_bad_cursor_requests_get_a_4xx(api) -> None:
+    assert api.put("/api/viewer/views/tab-4/cursor", json={"t": -1}).status_code == 422
+    assert api.put("/api/viewer/views/tab-4/cursor", json={"t": "x"}).status_code == 422
+    assert api.put("/api/viewer/views/bad%20key/cursor", json={"t": 1}).status_code == 422
+    assert api.get("/api/viewer/views/never-seen").status_code == 404
+    assert api.get("/api/viewer", params={"view": "a/b"}).status_code == 422
