@@ -10,7 +10,8 @@ import { jobTitle } from './runs.js';
 import { isReadonly, store } from './store.js';
 import { viewer } from './viewer.js';
 
-const DEBOUNCE_MS = 25;
+// No wait before the first request of a drag: requests are coalesced instead (one in flight, the newest queued).
+const DEBOUNCE_MS = 0;
 const TARGET_LABEL = { mc_truncated: 'G^L_t (truncated MC)', mc_full: 'G_t (full MC)' };
 
 const ui = {};
@@ -88,12 +89,14 @@ async function send(p) {
   try {
     const result = await api.valueProbe(id, p);
     if (id !== state.job) return;
+    const t1 = performance.now();
     await render(result, p);
+    const t2 = performance.now();
     await new Promise((resolve) => requestAnimationFrame(() => resolve())); // counted once painted
     const now = performance.now();
     const ms = state.inputAt !== null ? now - state.inputAt : now - t0;
     state.inputAt = null;
-    timings.push({ what: 'probe', ms, server: now - t0 });
+    timings.push({ what: 'probe', ms, request: t1 - t0, render: t2 - t1, paint: now - t2 });
     ui.plot.dataset.redrawMs = ms.toFixed(0);
     setStatus(`Redrawn in ${formatInt(ms)} ms.`);
     const key = `${id}|${result.step}|${p.seed}`;

@@ -76,8 +76,11 @@ def test_comparison_grows_live_stops_and_probe_follows_clip(server, page, artifa
     # Both curves gain points from the live stream.
     first = wait_for(lambda: (p := curve_points(pg)) and len(p) == 2 and min(p.values()) >= 2 and p,
                      90, "both learning curves to have points")
+    # A zoom set by the reader survives the live updates.
+    pg.evaluate("Plotly.relayout('curves-plot', {'xaxis.range': [0, 150]})")
     wait_for(lambda: (p := curve_points(pg)) and all(p.get(k, 0) > v for k, v in first.items()),
              90, f"both curves to grow beyond {first}")
+    assert pg.evaluate("document.getElementById('curves-plot').layout.xaxis.range") == [0, 150]
     assert any("VD-DDPG" in k for k in first) and any(k.startswith("DDPG") for k in first)
 
     # Explore the VD-DDPG job and change beta while it runs.
