@@ -5,7 +5,8 @@ the job store (after any fork), reconciles jobs an earlier server left, starts t
 poller, and on shutdown stops every worker (each writes a final checkpoint; the jobs become ``interrupted``).
 
 The viewer's router (``app/routers/viewer.py``, another part) is included when it exists; if that module has
-``lifespan(app)`` (an async context manager), it runs inside this one, after the job manager is up.
+``lifespan(app)`` (an async context manager), it runs inside this one, after the job manager is up
+(``VDFP_VIEWER=0`` skips it: the API without the 3D view).
 """
 
 from __future__ import annotations
@@ -19,10 +20,12 @@ import os
 from collections.abc import AsyncIterator
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from . import __version__
+from .errors import request_validation_handler
 from .jobs.manager import JobConflict, JobManager, JobNotFound
 from .jobs.store import JobStore
 from .jobs.tailer import MetricsHub
@@ -57,7 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         tasks = [asyncio.create_task(hub.run()), asyncio.create_task(manager.run())]
         try:
             async with contextlib.AsyncExitStack() as stack:
-                if viewer is not None and hasattr(viewer, "lifespan"):
+                if viewer is not None and settings.viewer and hasattr(viewer, "lifespan"):
                     await stack.enter_async_context(viewer.lifespan(app))
                 yield
         finally:
@@ -71,6 +74,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "value predictions. See docs/api.md.")
     app.state.settings = settings
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+
+    app.add_exception_handler(RequestValidationError, request_validation_handler)
 
     @app.exception_handler(JobNotFound)
     async def _not_found(request: Request, exc: JobNotFound) -> JSONResponse:

@@ -57,6 +57,7 @@ class Settings:
     max_jobs: int = 1
     token: str | None = None
     viewer_port: int = 8081
+    viewer: bool = True
     stop_grace_s: float = 10.0
     max_body_bytes: int = 64 * 1024
     max_comparison_jobs: int = 32
@@ -95,6 +96,7 @@ class Settings:
             max_jobs=_int("VDFP_MAX_JOBS", os.cpu_count() or 1),
             token=os.environ.get("VDFP_TOKEN") or None,
             viewer_port=_int("VDFP_VIEWER_PORT", 8081, low=0),
+            viewer=os.environ.get("VDFP_VIEWER", "1").strip().lower() not in ("0", "off", "false", "no"),
             stop_grace_s=_float("VDFP_STOP_GRACE", 10.0),
             max_body_bytes=_int("VDFP_MAX_BODY", 64 * 1024, low=1024),
             max_comparison_jobs=_int("VDFP_MAX_COMPARISON_JOBS", 32, low=1),
