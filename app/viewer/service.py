@@ -18,6 +18,7 @@ from __future__ import annotations
 import re
 import threading
 import time
+import warnings
 from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,6 +35,11 @@ VIEW_KEY = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 SCENE_PREFIX = "/vdfp"
 # Where the camera starts relative to the followed body: beside the robot (-y), a little above, a little behind.
 CAMERA_OFFSET = np.array([-1.0, -4.0, 1.2])
+
+
+# A browser that leaves between two frames: the clock may queue its last frame before viser's disconnect
+# callback has run; viser warns and drops it, which is what should happen.
+warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
 
 
 class UnknownViewError(KeyError):
@@ -112,7 +118,7 @@ class ClientSession:
 class ViewerService:
     """One viser server with a playback per view and a scene per browser. See the module docstring."""
 
-    def __init__(self, fps: float = 30.0, max_views: int = 64) -> None:
+    def __init__(self, fps: float = 40.0, max_views: int = 64) -> None:
         self.fps = float(fps)
         self.max_views = int(max_views)
         self._lock = threading.RLock()
