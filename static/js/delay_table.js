@@ -95,7 +95,7 @@ function groupHtml(group, jobs) {
     }).join('');
     return `<tr><th scope="row">${algoLabel(a)}</th>${cells}</tr>`;
   }).join('');
-  return `<figure class="table-group"><figcaption>Comparison ${escapeHtml(shortId(group))}: reward delay “${escapeHtml(mode)}”, ${seeds} seed${seeds === 1 ? '' : 's'},
+  return `<figure class="table-group" data-group="${escapeHtml(group)}"><figcaption>Comparison ${escapeHtml(shortId(group))}: reward delay “${escapeHtml(mode)}”, ${seeds} seed${seeds === 1 ? '' : 's'},
     ${formatSteps(c0.steps)} steps. Best average return (drop against d = 0).</figcaption>
     <table><thead><tr><th rowspan="2" scope="col">Algorithm</th>${head1}</tr><tr>${head2}</tr></thead>
     <tbody>${rows}</tbody></table></figure>`;

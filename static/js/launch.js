@@ -23,7 +23,8 @@ const PRESETS = {
       log_every: 500 },
   },
   paper: {
-    algos: ['vd-ddpg', 'ddpg'], seeds: '0-4', delays: '0, 16, 32, 64, 128',
+    // The paper ran 5 seeds; 3 keep the 30 jobs within the server's 32 per comparison.
+    algos: ['vd-ddpg', 'ddpg'], seeds: '0-2', delays: '0, 16, 32, 64, 128',
     values: { env: 'HalfCheetah-v5', delay_mode: 'sparse', delay: 32, beta: 1000, clip: 0.2, steps: 1000000 },
     resetAdvanced: true,
   },

@@ -7,6 +7,7 @@ service that would reach the internet switched off. Screenshots go to ``test-art
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -47,6 +48,13 @@ class Server:
 
     def get(self, path: str) -> bytes:
         with urllib.request.urlopen(self.url + path, timeout=10) as r:
+            return r.read()
+
+    def post(self, path: str, body: object | None = None) -> bytes:
+        data = json.dumps(body if body is not None else {}).encode()
+        req = urllib.request.Request(self.url + path, data=data, method="POST",
+                                     headers={"Content-Type": "application/json"})
+        with urllib.request.urlopen(req, timeout=30) as r:
             return r.read()
 
 

@@ -4,8 +4,10 @@ beta live, and see the value probe answer the clip slider. Tiny training configu
 from __future__ import annotations
 
 import json
+import re
 import time
 
+import numpy as np
 import pytest
 
 # A comparison that trains in well under a minute on two shared cores.
@@ -131,6 +133,7 @@ def test_comparison_grows_live_stops_and_probe_follows_clip(server, page, artifa
 
     assert watch.external_requests() == []
     assert watch.errors() == []
+    server.post(f"/api/jobs/{by_algo['vd-ddpg']}/stop")  # free the cores for the next tests
 
 
 def test_invalid_value_is_named_beside_its_field(server, page):
@@ -151,3 +154,52 @@ def test_invalid_value_is_named_beside_its_field(server, page):
     # The only console error is the browser's own note of the 422 it was meant to get.
     assert watch.errors(allowed=("status of 422",)) == []
     assert watch.external_requests() == []
+
+
+def best_average_return(steps: list[int], returns: list[float]) -> float:
+    """Table 1's number for one seed, as the page computes it: the mean of the last 10 episodes, on a grid of
+    200 steps, at its best point."""
+    r = np.asarray(returns, dtype=float)
+    csum = np.cumsum(r)
+    window = np.minimum(np.arange(1, len(r) + 1), 10)
+    shifted = np.concatenate([np.zeros(10), csum])[: len(r)]
+    running = (csum - shifted) / window
+    grid = np.linspace(steps[0], steps[-1], 200)
+    return float(np.interp(grid, steps, running).max())
+
+
+def test_finished_comparison_fills_the_delay_table(server, page, artifacts):
+    pg, watch = page
+    base = {"env": "InvertedPendulum-v5", "delay_mode": "sparse", "steps": 400, "collect_steps": 100,
+            "pretrain_steps": 100, "max_length": 64, "batch_size": 16, "eval_every": 0, "checkpoint_every": 0,
+            "log_every": 100}
+    created = json.loads(server.post("/api/comparisons", {"base": base, "algos": ["vd-ddpg", "ddpg"],
+                                                          "seeds": [0], "delays": [0, 16]}))
+    group = created["group"]
+    pg.goto(server.url + "/")
+    table = pg.locator(f"#delay-table figure[data-group='{group}'] table")
+    table.wait_for(timeout=150_000)
+    assert re.sub(r"\s+", " ", table.locator("thead").inner_text()).split() == \
+        ["Algorithm", "InvertedPendulum-v5", "d", "=", "0", "d", "=", "16"]
+    shown = {}
+    for row in table.locator("tbody tr").all():
+        cells = [c.inner_text() for c in row.locator("th, td").all()]
+        shown[cells[0]] = cells[1:]
+    assert set(shown) == {"VD-DDPG", "DDPG"}
+    for job in json.loads(server.get(f"/api/jobs?group={group}")):
+        records = json.loads(server.get(f"/api/jobs/{job['id']}/metrics"))
+        episodes = [r for r in records if r["kind"] == "episode"]
+        expected = best_average_return([r["step"] for r in episodes], [r["return"] for r in episodes])
+        label = "VD-DDPG" if job["config"]["algo"] == "vd-ddpg" else "DDPG"
+        column = 0 if job["config"]["delay"] == 0 else 1
+        value = float(shown[label][column].split("(")[0].replace(",", ""))
+        assert abs(value - round(expected)) <= 1, (label, column, value, expected)
+    for label, (ref, delayed) in shown.items():
+        r0 = float(ref.split("(")[0].replace(",", ""))
+        rd = float(delayed.split("(")[0].replace(",", ""))
+        pct = round(abs(r0 - rd) / abs(r0) * 100)
+        arrow = "↓" if rd <= r0 else "↑"
+        assert f"({pct}%{arrow})" in delayed.replace(" ", ""), (label, delayed)
+    assert watch.errors() == []
+    assert watch.external_requests() == []
+    table.screenshot(path=str(artifacts / "delay-table.png"))
