@@ -15,6 +15,7 @@ state; viser's GUI callbacks (on viser's threads) take it too.
 
 from __future__ import annotations
 
+import logging
 import re
 import threading
 import time
@@ -31,6 +32,7 @@ from app.viewer.models import env_model
 from app.viewer.playback import MAX_SPEED, MIN_SPEED, Playback, Track
 from app.viewer.scene import ModelScene
 
+log = logging.getLogger("vdfp.viewer")
 VIEW_KEY = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 SCENE_PREFIX = "/vdfp"
 # Where the camera starts relative to the followed body: beside the robot (-y), a little above, a little behind.
@@ -44,6 +46,11 @@ warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection"
 
 class UnknownViewError(KeyError):
     pass
+
+
+def _refuse_share_url(verbose: bool = True) -> None:
+    log.warning("3D view: a browser asked for a public share URL; refused (the view stays on this machine)")
+    return None
 
 
 def check_view_key(key: str) -> str:
@@ -113,6 +120,7 @@ class ClientSession:
     camera: Any = None  # fastpath.CameraWriter
     gui: dict[str, Any] = field(default_factory=dict)
     shown: dict[str, Any] = field(default_factory=dict)  # GUI values last sent
+    errors: int = 0
 
 
 class ViewerService:
@@ -146,6 +154,9 @@ class ViewerService:
             server = viser.ViserServer(host=host, port=port, verbose=False)
             # The share button asks a public relay for a URL; the view is meant to stay on this machine.
             server.gui.configure_theme(show_share_button=False, control_width="medium")
+            # Hiding the button is not enough: any websocket client could still send ShareUrlRequest, and
+            # viser would open a tunnel to its public relay. The view stays on this machine.
+            server.request_share_url = _refuse_share_url
             server.gui.set_panel_label("VDFP Lab")
             server.on_client_connect(self._on_connect)
             server.on_client_disconnect(self._on_disconnect)
@@ -467,8 +478,11 @@ class ViewerService:
             for session in list(self._sessions.values()):
                 try:
                     self._render(session)
-                except Exception:  # a browser that went away mid-frame; its disconnect follows
+                except Exception:  # e.g. a browser that went away mid-frame; its disconnect follows
                     session.rendered_t = None
+                    session.errors += 1
+                    if session.errors == 1:
+                        log.exception("3D view: rendering for browser %s failed", session.client.client_id)
 
     def _run_clock(self) -> None:
         period = 1.0 / self.fps

@@ -67,6 +67,10 @@ class WireClient:
         self._ws.send(camera_message())
         self.received = Received()
 
+    def send(self, message: dict[str, Any]) -> None:
+        """Sends one client -> server message, e.g. ``{"type": "ShareUrlRequest"}``."""
+        self._ws.send(msgspec.msgpack.encode(message))
+
     def __enter__(self) -> WireClient:
         return self
 

@@ -160,6 +160,15 @@ def test_cursor_of_every_view_and_bad_keys(viewer, cheetah_episode) -> None:
         viewer.load_episode("HalfCheetah-v5", cheetah_episode[0], reward=[1.0, 2.0], view="x")
 
 
+def test_no_share_tunnel_even_when_a_client_asks(viewer) -> None:
+    with WireClient(ws_url(viewer, "k5")) as client:
+        client.receive_for(0.2)
+        client.send({"type": "ShareUrlRequest"})
+        client.receive_for(0.5)
+    assert viewer._server._share_tunnel is None
+    assert not client.received.of_type("ShareUrlUpdated")
+
+
 def test_connection_paths() -> None:
     assert parse_connection_path("/view/tab-1", 3) == ("tab-1", None)
     assert parse_connection_path("/view/tab-1?t=12", 3) == ("tab-1", 12.0)
