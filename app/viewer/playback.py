@@ -112,8 +112,10 @@ class Playback:
         return self.track.length if self.track is not None else 0
 
     def load(self, track: Track) -> None:
+        """Shows ``track`` from its first frame, playing."""
         self.track = track
         self.t = 0.0
+        self.playing = True
 
     def seek(self, t: float) -> None:
         """Moves the cursor to frame ``t``, clamped to the episode."""

@@ -260,8 +260,8 @@ class ViewerService:
     ) -> dict[str, Any]:
         """Shows an episode (``qpos`` [T+1, nq] and per-step series of T values) in view ``view``.
 
-        ``view=None``: in every view, and in the views created later. The cursor goes to 0. Returns the
-        state of the view (of the default for ``None``).
+        ``view=None``: in every view, and in the views created later. It plays from frame 0. Returns the
+        state of the view (for ``None``: the episode and its length).
         """
         if view is not None:
             check_view_key(view)
