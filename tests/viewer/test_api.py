@@ -66,3 +66,15 @@ def test_bad_cursor_requests_get_a_4xx(api) -> None:
     assert api.put("/api/viewer/views/bad%20key/cursor", json={"t": 1}).status_code == 422
     assert api.get("/api/viewer/views/never-seen").status_code == 404
     assert api.get("/api/viewer", params={"view": "a/b"}).status_code == 422
+
+
+def test_without_the_viewer_the_routes_say_so(tmp_path) -> None:
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    with TestClient(create_app(Settings(data_dir=tmp_path, viewer=False, demo_dirs=()))) as client:
+        assert client.get("/api/viewer").json()["running"] is False
+        assert client.post("/api/viewer/episode", json={"job": JOB}).status_code == 503
+        assert client.put("/api/viewer/views/a/cursor", json={"t": 1}).status_code == 503
