@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Annotated
 
 from fastapi import Path
@@ -18,3 +19,19 @@ def job_out(row: JobRow) -> Job:
                demo=row.read_only, created=row.created, started=row.started, finished=row.finished,
                progress=Progress(**progress), last_metrics=row.last_metrics or {}, control=row.control,
                error=row.error, exit_code=row.exit_code, attempts=row.attempts)
+
+
+class JobListCache:
+    """The encoded ``GET /api/jobs`` answer, rebuilt only when the job store's revision moved: the list is
+    read far more often (dashboards polling, many tabs) than jobs change (about once a second per running job)."""
+
+    def __init__(self) -> None:
+        self.rev = -1
+        self.body = b"[]"
+
+    def get(self, rev: int, rows: list[JobRow]) -> bytes:
+        if rev != self.rev:
+            self.body = json.dumps([job_out(r).model_dump(mode="json") for r in rows],
+                                   separators=(",", ":")).encode()
+            self.rev = rev
+        return self.body

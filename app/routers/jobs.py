@@ -5,7 +5,7 @@ from __future__ import annotations
 import shutil
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Query, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
 from vdfp.config import TrainConfig
@@ -17,7 +17,7 @@ from ..jobs.manager import JobManager
 from ..jobs.tailer import MetricsHub
 from ..probe_cache import ProbeCache
 from ..schemas import Job, JobPatch, JobStatus
-from .common import JobId, job_out
+from .common import JobId, JobListCache, job_out
 
 router = APIRouter(prefix="/api", tags=["jobs"])
 Manager = Annotated[JobManager, Depends(get_manager)]
@@ -29,10 +29,15 @@ def check_threads(config: TrainConfig, loc: list[Any]) -> None:
 
 
 @router.get("/jobs", response_model=list[Job])
-async def list_jobs(manager: Manager, status: JobStatus | None = None,
-                    group: Annotated[str | None, Query(max_length=64)] = None) -> list[Job]:
-    """Every job, oldest first (demo runs included, with ``read_only``)."""
+async def list_jobs(request: Request, manager: Manager, status: JobStatus | None = None,
+                    group: Annotated[str | None, Query(max_length=64)] = None) -> Any:
+    """Every job, oldest first (demo runs included, with ``read_only``); ``status`` and ``group`` filter."""
     rows = manager.list()
+    if status is None and group is None:
+        cache = getattr(request.app.state, "job_list_cache", None)
+        if cache is None:
+            cache = request.app.state.job_list_cache = JobListCache()
+        return Response(cache.get(manager.store.rev, rows), media_type="application/json")
     return [job_out(r) for r in rows if (status is None or r.status == status) and (group is None or r.grp == group)]
 
 

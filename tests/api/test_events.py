@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import signal
+import time
 
 import httpx
 
@@ -64,3 +66,20 @@ def test_bad_stream_requests_name_the_field(idle_server):
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["header", "last-event-id"]
     r = c.get("/api/events", params={"jobs": ",".join(f"j{i}" for i in range(65))})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "jobs"]
+
+
+def test_stream_sends_heartbeats_and_ends_on_shutdown(make_server):
+    srv = make_server(VDFP_MAX_JOBS="0", VDFP_SSE_PING="0.2").start()
+    with httpx.stream("GET", f"{srv.url}/api/events", timeout=30) as r:
+        lines = r.iter_lines()
+        pings = 0
+        for line in lines:
+            pings += line.startswith(":")
+            if pings >= 2:
+                break
+        t0 = time.monotonic()
+        srv.proc.send_signal(signal.SIGTERM)
+        rest = list(lines)  # returns when the server closes the stream
+    assert pings >= 2 and time.monotonic() - t0 < 10
+    assert srv.proc.wait(10) in (0, -signal.SIGTERM)
+    assert not any(line.startswith("event: metric") for line in rest)

@@ -30,7 +30,8 @@ def test_job_runs_to_completed_with_metrics_and_checkpoints(server, completed_jo
 
 
 def test_comparison_expands_algorithms_into_one_group(server, tiny):
-    r = server.client.post("/api/comparisons", json={"base": tiny, "algos": ["vd-ddpg", "ddpg"], "seeds": [3]})
+    base = {**tiny, "steps": 150, "checkpoint_every": 0}  # only the final checkpoint
+    r = server.client.post("/api/comparisons", json={"base": base, "algos": ["vd-ddpg", "ddpg"], "seeds": [3]})
     assert r.status_code == 201, r.text
     body = r.json()
     jobs = body["jobs"]
@@ -42,7 +43,7 @@ def test_comparison_expands_algorithms_into_one_group(server, tiny):
     assert {j["id"] for j in listed} == {j["id"] for j in jobs}
     for job in jobs:
         done = server.wait_status(job["id"], "completed")
-        assert done["progress"]["step"] == 300
+        assert done["progress"]["step"] == 150 and done["last_metrics"]["checkpoint"]["step"] == 150
 
 
 def test_value_probe_caches_the_episode_and_recomputes_predictions(server, completed_job):

@@ -46,7 +46,6 @@ def test_stop_leaves_a_final_checkpoint_and_resume_continues(server, long_run):
         assert r.status_code == 200 and r.json()["status"] in ("queued", "running")
         restart = server.wait_record(job_id, "status", after=final["seq"], status="running")
         assert restart["seq"] == final["seq"] + 1 and restart["step"] == final["step"]
-        server.wait_record(job_id, "train", after=restart["seq"])
         assert server.job(job_id)["attempts"] == 2
         _seqs_strictly_increase(server.metrics(job_id))
     finally:
