@@ -124,3 +124,18 @@ def test_live_beta_change_reaches_the_worker(server, long_run):
     finally:
         server.stop_and_wait(job_id)
     assert server.client.patch(f"/api/jobs/{job_id}", json={"beta": 2.0}).status_code == 409
+
+
+def test_a_worker_ignoring_sigterm_is_killed_after_the_grace_period(make_server, long_run):
+    srv = make_server(VDFP_MAX_JOBS="1", VDFP_STOP_GRACE="1").start()
+    job_id = srv.create(**long_run)["id"]
+    srv.wait_record(job_id, "status", status="running")
+    pid = srv.worker_pid(job_id)
+    os.kill(pid, signal.SIGSTOP)  # a hung worker: SIGTERM stays pending, only SIGKILL ends it
+    try:
+        assert srv.client.post(f"/api/jobs/{job_id}/stop").json()["status"] == "stopping"
+        job = srv.wait_status(job_id, ("stopped", "failed"), timeout=10)
+    finally:
+        if _alive(pid):
+            os.kill(pid, signal.SIGCONT)
+    assert job["status"] == "stopped" and job["exit_code"] == -signal.SIGKILL
