@@ -36,7 +36,7 @@ log = logging.getLogger("vdfp.viewer")
 VIEW_KEY = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 SCENE_PREFIX = "/vdfp"
 # Where the camera starts relative to the followed body: beside the robot (-y), a little above, a little behind.
-CAMERA_OFFSET = np.array([-1.0, -4.0, 1.2])
+CAMERA_OFFSET = np.array([-0.6, -3.0, 0.9])
 
 
 # A browser that leaves between two frames: the clock may queue its last frame before viser's disconnect
@@ -153,7 +153,7 @@ class ViewerService:
                 return
             server = viser.ViserServer(host=host, port=port, verbose=False)
             # The share button asks a public relay for a URL; the view is meant to stay on this machine.
-            server.gui.configure_theme(show_share_button=False, control_width="medium")
+            server.gui.configure_theme(show_share_button=False, control_width="small")
             # Hiding the button is not enough: any websocket client could still send ShareUrlRequest, and
             # viser would open a tunnel to its public relay. The view stays on this machine.
             server.request_share_url = _refuse_share_url
