@@ -74,6 +74,7 @@ class EpisodeRequest(BaseModel):
                              description="view key (null: every view, and the default of new ones)")
     clip: float | None = Field(0.2, ge=0, le=100, description="noise clip c of the predicted value")
     samples: int = Field(32, ge=1, le=1024, description="latent draws K of the predicted value")
+    noise_seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the latent draws")
 
 
 class EpisodeLoaded(BaseModel):
@@ -135,6 +136,8 @@ async def load_episode(body: EpisodeRequest, request: Request, service: Viewer,
                        manager: Annotated[JobManager, Depends(get_manager)]) -> dict[str, Any]:
     """Loads one episode of a checkpoint's deterministic policy into a view (or all) and plays it from t=0.
 
+    The same job, step and seed again (say with another ``clip``) only updates the values shown; the cursor stays.
+
     404: unknown job, or no checkpoint at ``step``; 409: the checkpoint is unreadable; 422: bad field.
     """
     run_dir = Path(manager.get(body.job).run_dir)  # JobNotFound -> 404
@@ -145,7 +148,7 @@ async def load_episode(body: EpisodeRequest, request: Request, service: Viewer,
     try:
         episode, result = await run_in_threadpool(
             probe_episode, cache, body.job, ckpt.step, Path(ckpt.path), seed=body.seed, clip=body.clip,
-            samples=body.samples)
+            samples=body.samples, noise_seed=body.noise_seed)
     except CheckpointError as exc:
         raise field_error(409, ["body", "step"], f"checkpoint unreadable: {exc}") from None
     label = {"job": body.job, "step": ckpt.step, "seed": body.seed, "algo": result.get("algo")}

@@ -13,7 +13,7 @@ from typing import Any
 
 
 def probe_episode(cache: Any, job_id: str, step: int, ckpt_dir: Path, *, seed: int, clip: float | None,
-                  samples: int) -> tuple[Any, dict[str, Any]]:
+                  samples: int, noise_seed: int = 0) -> tuple[Any, dict[str, Any]]:
     """(``vdfp.probe.Episode``, the probe's evaluate() dict) for one seed of a checkpoint.
 
     Uses the app's probe cache (``app.probe_cache.ProbeCache``) when given, so the dashboard's value plot and
@@ -24,13 +24,13 @@ def probe_episode(cache: Any, job_id: str, step: int, ckpt_dir: Path, *, seed: i
         probe, lock = entry((job_id, step, str(ckpt_dir)), ckpt_dir)
         with lock:
             episode = probe.episode(seed)
-            result = probe.evaluate(episode, clip=clip, samples=samples, noise_seed=0)
+            result = probe.evaluate(episode, clip=clip, samples=samples, noise_seed=noise_seed)
         return episode, result
     from vdfp.probe import ValueProbe
 
     probe = ValueProbe.from_checkpoint(ckpt_dir)
     episode = probe.episode(seed)
-    return episode, probe.evaluate(episode, clip=clip, samples=samples, noise_seed=0)
+    return episode, probe.evaluate(episode, clip=clip, samples=samples, noise_seed=noise_seed)
 
 
 def episode_series(result: dict[str, Any]) -> dict[str, Any]:

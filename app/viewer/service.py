@@ -80,6 +80,14 @@ def parse_connection_path(path: str, client_id: int) -> tuple[str, float | None]
     return key, t
 
 
+def same_episode(old: Track | None, new: Track) -> bool:
+    """Whether ``new`` is the episode ``old`` shows (the same run of the same checkpoint and seed)."""
+    if old is None or old.env_id != new.env_id or old.length != new.length:
+        return False
+    keys = ("job", "step", "seed")
+    return all(k in new.label for k in keys) and all(old.label.get(k) == new.label[k] for k in keys)
+
+
 @dataclass(eq=False)
 class ViewState:
     """One playback state and the browsers that show it."""
@@ -260,8 +268,9 @@ class ViewerService:
     ) -> dict[str, Any]:
         """Shows an episode (``qpos`` [T+1, nq] and per-step series of T values) in view ``view``.
 
-        ``view=None``: in every view, and in the views created later. It plays from frame 0. Returns the
-        state of the view (for ``None``: the episode and its length).
+        ``view=None``: in every view, and in the views created later. It plays from frame 0, unless the view
+        already shows the same episode (same env, length and ``label`` job, step, seed): then only the series
+        change and the cursor stays. Returns the state of the view (for ``None``: the episode and its length).
         """
         if view is not None:
             check_view_key(view)
@@ -273,7 +282,10 @@ class ViewerService:
             if view is None:
                 self._default_track = track
             for state in targets:
-                state.playback.load(track)
+                if same_episode(state.playback.track, track):
+                    state.playback.track = track  # new predictions (clip, K) of the same run: keep the cursor
+                else:
+                    state.playback.load(track)
                 state.version += 1
             if view is not None:
                 return targets[0].snapshot()

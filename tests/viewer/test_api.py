@@ -33,6 +33,18 @@ def test_loading_a_jobs_episode_and_moving_the_cursor(api) -> None:
     assert api.post("/api/viewer/episode", json={"job": JOB}).json()["view"] is None
 
 
+def test_new_predictions_of_the_same_episode_keep_the_cursor(api) -> None:
+    first = api.post("/api/viewer/episode", json={"job": JOB, "seed": 5, "view": "tab-5", "samples": 2}).json()
+    t = min(2, first["length"])
+    api.put("/api/viewer/views/tab-5/cursor", json={"t": t, "playing": False})
+    again = api.post("/api/viewer/episode", json={"job": JOB, "seed": 5, "view": "tab-5", "clip": 0.0})
+    assert again.status_code == 200
+    state = api.get("/api/viewer/views/tab-5").json()
+    assert (state["t"], state["playing"]) == (t, False)
+    api.post("/api/viewer/episode", json={"job": JOB, "seed": 6, "view": "tab-5", "samples": 2})
+    assert api.get("/api/viewer/views/tab-5").json()["playing"] is True  # another episode starts over
+
+
 def test_the_event_stream_sends_the_cursor(api) -> None:
     api.put("/api/viewer/views/tab-3/cursor", json={"t": 0, "playing": False})
     with api.stream("GET", "/api/viewer/views/tab-3/events") as response:
