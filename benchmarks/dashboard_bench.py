@@ -145,7 +145,7 @@ def clip_slider(page, job: str, moves: int) -> None:
                            timeout=120_000)
     length = page.evaluate("document.getElementById('decomp-plot').data[1].x.length")
     values = [f"{0.05 + 0.07 * (i % 25):.2f}" for i in range(moves)]
-    parts: dict[str, list[float]] = {"ms": [], "request": [], "render": [], "paint": []}
+    parts: dict[str, list[float]] = {"ms": [], "request": [], "render": [], "paint": [], "withScatter": []}
     server: list[float] = []
 
     def on_response(r) -> None:
@@ -163,11 +163,12 @@ def clip_slider(page, job: str, moves: int) -> None:
             parts[k].append(last[k])
         page.wait_for_timeout(120)
     print(f"c-slider move -> probe plot redrawn (ms; episode of {length} steps, K = 32; target <= 200)")
-    print(f"  total    {summary(parts['ms'])}")
-    print(f"  of which request (debounce excluded) {summary(parts['request'])}")
-    print(f"           server  {summary(server[-len(values):])}  (Server-Timing: probe.evaluate)")
-    print(f"           render  {summary(parts['render'])}")
-    print(f"           paint   {summary(parts['paint'])}")
+    print(f"  time plot painted       {summary(parts['ms'])}")
+    print(f"  and the scatter too     {summary(parts['withScatter'])}")
+    print(f"  of the first: request   {summary(parts['request'])}")
+    print(f"    server (Server-Timing) {summary(server[-len(values):])}")
+    print(f"    time-plot redraw      {summary(parts['render'])}")
+    print(f"    paint                 {summary(parts['paint'])}")
 
 
 def big_chart(page) -> None:

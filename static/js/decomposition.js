@@ -92,11 +92,15 @@ async function send(p) {
     const t1 = performance.now();
     await render(result, p);
     const t2 = performance.now();
-    await new Promise((resolve) => requestAnimationFrame(() => resolve())); // counted once painted
+    await nextFrame(); // counted once painted
     const now = performance.now();
-    const ms = state.inputAt !== null ? now - state.inputAt : now - t0;
+    const start = state.inputAt ?? t0; // the newest slider move that this answer reflects
+    const ms = now - start;
     state.inputAt = null;
-    timings.push({ what: 'probe', ms, request: t1 - t0, render: t2 - t1, paint: now - t2 });
+    await drawScatter(result, `${id}|${result.step}|${p.seed}`);
+    await nextFrame();
+    timings.push({ what: 'probe', ms, request: t1 - t0, render: t2 - t1, paint: now - t2,
+      withScatter: performance.now() - start });
     ui.plot.dataset.redrawMs = ms.toFixed(0);
     setStatus(`Redrawn in ${formatInt(ms)} ms.`);
     const key = `${id}|${result.step}|${p.seed}`;
@@ -117,6 +121,10 @@ async function send(p) {
       send(q);
     }
   }
+}
+
+function nextFrame() {
+  return new Promise((resolve) => requestAnimationFrame(() => resolve()));
 }
 
 function bandTraces(t, pred, color) {
@@ -182,6 +190,33 @@ async function draw(Plotly, r, p) {
   }
 
   const targetKey = r.summary?.target ?? (isVd ? 'mc_truncated' : 'mc_full');
+  const s = r.summary ?? {};
+  const items = [
+    ['RMSE', formatNumber(s.rmse)], ['bias', formatNumber(s.bias)], ['correlation', formatNumber(s.corr, 2)],
+    ['against', TARGET_LABEL[targetKey] ?? targetKey],
+    ['episode return', formatNumber(r.return)], ['length', formatInt(r.length)],
+    ['c', r.clip === null || r.clip === undefined ? 'no clip' : formatNumber(r.clip)],
+    ['K', formatInt(r.samples)], ['checkpoint', `${formatSteps(r.step)} steps`],
+  ];
+  ui.summary.replaceChildren(...items.map(([k, v]) => {
+    const pair = document.createElement('div');
+    const dt = document.createElement('dt');
+    dt.textContent = k;
+    const dd = document.createElement('dd');
+    dd.textContent = v;
+    dd.dataset.key = k;
+    pair.append(dt, dd);
+    return pair;
+  }));
+}
+
+/** The predicted-vs-MC scatter; drawn a frame after the time plot, which is what the c slider is watched on. */
+async function drawScatter(r, uirev) {
+  const Plotly = await loadPlotly();
+  const isVd = Boolean(r.predicted);
+  const color = algoColor(r.algo ?? (isVd ? 'vd-ddpg' : 'ddpg'));
+  const predicted = isVd ? r.predicted.mean : (r.q ?? []);
+  const targetKey = r.summary?.target ?? (isVd ? 'mc_truncated' : 'mc_full');
   const target = r[targetKey] ?? r.mc_full;
   let lo = Infinity;
   let hi = -Infinity;
@@ -204,25 +239,6 @@ async function draw(Plotly, r, p) {
     annotations: [{ text: 'diagonal: prediction = MC return', xref: 'paper', yref: 'paper', x: 0, y: 1.06,
       showarrow: false, font: { size: 11, color: '#868e96' }, xanchor: 'left' }],
   }), PLOT_CONFIG);
-
-  const s = r.summary ?? {};
-  const items = [
-    ['RMSE', formatNumber(s.rmse)], ['bias', formatNumber(s.bias)], ['correlation', formatNumber(s.corr, 2)],
-    ['against', TARGET_LABEL[targetKey] ?? targetKey],
-    ['episode return', formatNumber(r.return)], ['length', formatInt(r.length)],
-    ['c', r.clip === null || r.clip === undefined ? 'no clip' : formatNumber(r.clip)],
-    ['K', formatInt(r.samples)], ['checkpoint', `${formatSteps(r.step)} steps`],
-  ];
-  ui.summary.replaceChildren(...items.map(([k, v]) => {
-    const pair = document.createElement('div');
-    const dt = document.createElement('dt');
-    dt.textContent = k;
-    const dd = document.createElement('dd');
-    dd.textContent = v;
-    dd.dataset.key = k;
-    pair.append(dt, dd);
-    return pair;
-  }));
 }
 
 function syncDownload() {
