@@ -64,6 +64,11 @@ async function loadCheckpoints() {
   if (ui.step.value !== prev || !state.result) request();
 }
 
+async function showNote(note) {
+  const Plotly = await loadPlotly();
+  await Plotly.react(ui.plot, [], emptyLayout(note), PLOT_CONFIG);
+}
+
 async function showEmpty(note) {
   const Plotly = await loadPlotly();
   state.result = null;
@@ -86,6 +91,7 @@ async function send(p) {
   const id = state.job;
   const t0 = performance.now();
   setStatus('computing…');
+  if (!state.result) showNote('Running one episode of this checkpoint\'s policy…');
   try {
     const result = await api.valueProbe(id, p);
     if (id !== state.job) return;

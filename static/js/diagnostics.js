@@ -64,7 +64,7 @@ export function diagnosticsFigure(job, metrics) {
     traces.push({ x: xs, y: ys, type: 'scatter', mode: xs.length < 3 ? 'lines+markers' : 'lines', xaxis: xa,
       yaxis: ya, line: { color, width: 1.5 }, name: title,
       hovertemplate: `${title}: %{y:.3g} at %{x:,} steps<extra></extra>` });
-    layout[axisName('xaxis', i)] = { gridcolor: '#e9ecef', automargin: true, tickformat: '~s',
+    layout[axisName('xaxis', i)] = { gridcolor: '#e9ecef', automargin: true, tickformat: '~s', rangemode: 'tozero',
       title: i === 0 ? { text: 'env steps', standoff: 4 } : undefined };
     layout[axisName('yaxis', i)] = axisType === 'log'
       ? { gridcolor: '#e9ecef', automargin: true, type: 'log', dtick: 1, exponentformat: 'power' }

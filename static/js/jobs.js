@@ -2,7 +2,7 @@
 // Rows are kept per job and updated in place, so keyboard focus survives the refreshes.
 
 import { api } from './api.js';
-import { formatDuration, formatInt, formatSteps } from './format.js';
+import { formatBeta, formatDuration, formatInt, formatSteps } from './format.js';
 import { algoColor } from './plots.js';
 import { delayLabel, jobTitle, shortId } from './runs.js';
 import { isReadonly, isTerminal, store } from './store.js';
@@ -72,12 +72,15 @@ function makeRow(id) {
 async function act(id, what) {
   const row = rows.get(id);
   row.message.textContent = '';
+  delete row.message.dataset.fromAction;
   try {
     if (what === 'stop') await api.stopJob(id);
     else if (what === 'resume') await api.resumeJob(id);
     else if (what === 'delete') await api.deleteJob(id);
   } catch (err) {
     row.message.textContent = err.message;
+    row.message.dataset.fromAction = '1';
+    setTimeout(() => { delete row.message.dataset.fromAction; }, 8000);
   }
   onAction();
 }
@@ -106,7 +109,10 @@ function updateRow(row, job) {
   if (isReadonly(job)) badges.push(el('span', { class: 'badge demo', text: 'read-only demo' }));
   row.badges.replaceChildren(...badges);
 
-  row.detail.textContent = `seed ${c.seed ?? 0} · ${delayLabel(c)} · β ${c.beta ?? '–'} · c ${c.clip === null ? 'no clip' : c.clip ?? '–'}`;
+  const beta = job.control?.beta ?? c.beta;
+  const clip = job.control && 'clip' in job.control ? job.control.clip : c.clip;
+  row.detail.textContent = `seed ${c.seed ?? 0} · ${delayLabel(c)} · β ${formatBeta(beta)}`
+    + ` · c ${clip === null ? 'no clip' : clip ?? '–'}`;
   row.detail.title = `${row.detail.textContent} · job ${job.id}`;
 
   const p = job.progress ?? {};
@@ -125,6 +131,10 @@ function updateRow(row, job) {
   }
   row.progress.textContent = parts.join(' · ');
 
+  // A failed run says why (the first line of the service's message); an action's own error wins.
+  if (!row.message.dataset.fromAction) {
+    row.message.textContent = job.status === 'failed' && job.error ? String(job.error).split('\n')[0].slice(0, 160) : '';
+  }
   const ro = isReadonly(job);
   row.stop.hidden = ro || !STOPPABLE.has(job.status);
   row.resume.hidden = ro || !RESUMABLE.has(job.status);

@@ -90,7 +90,9 @@ class Store extends EventTarget {
         changed.push(id);
       }
     }
-    this.order = [...list].sort(newestFirst).map((j) => j.id);
+    // Newest first; jobs created together (a comparison) keep the server's order.
+    const index = new Map(list.map((j, i) => [j.id, i]));
+    this.order = [...list].sort((a, b) => newestFirst(a, b) || index.get(a.id) - index.get(b.id)).map((j) => j.id);
     this.emit('jobs', { changed, ended });
   }
 
@@ -135,10 +137,10 @@ class Store extends EventTarget {
 }
 
 function newestFirst(a, b) {
-  const ta = a.created ?? a.created_at ?? 0;
-  const tb = b.created ?? b.created_at ?? 0;
-  if (ta !== tb) return tb > ta ? 1 : -1;
-  return String(b.id).localeCompare(String(a.id), undefined, { numeric: true });
+  const ta = a.created ?? 0;
+  const tb = b.created ?? 0;
+  // Within a second counts as "together": a comparison's jobs are created in one request.
+  return Math.abs(ta - tb) < 1 ? 0 : tb - ta;
 }
 
 export const store = new Store();
