@@ -13,9 +13,9 @@ def _metric_seqs(events, job_id):
     return [e["json"]["seq"] for e in events if e.get("event") == "metric" and e["json"]["job"] == job_id]
 
 
-def test_sse_resumes_from_last_event_id_without_loss_or_duplicates(server, long_run, completed_job, sse):
+def test_sse_resumes_from_last_event_id_without_loss_or_duplicates(server, long_run, sse, request):
     live = server.create(**long_run)["id"]
-    done = completed_job["id"]
+    done = request.getfixturevalue("completed_job")["id"]  # runs beside the live job
     url = f"{server.url}/api/events"
     try:
         server.wait_record(live, "train")

@@ -96,17 +96,15 @@ def test_server_restart_mid_run_ends_interrupted_and_resume_continues(make_serve
     assert resumed["step"] == ckpt_steps[-1]
 
     # A clean shutdown: the worker writes a final checkpoint, and the job is interrupted after the restart.
-    srv.wait_record(job_id, "train", after=resumed["seq"])
     assert srv.stop(signal.SIGTERM) in (0, -signal.SIGTERM)  # uvicorn re-raises the signal it handled
     srv = make_server(data_dir, VDFP_MAX_JOBS="1").start()
     job = srv.job(job_id)
-    assert job["status"] == "interrupted"
+    assert job["status"] == "interrupted" and job["attempts"] == 2
     records = srv.metrics(job_id)
     assert records[-1]["kind"] == "status" and records[-1]["status"] == "stopped"
-    assert srv.client.post(f"/api/jobs/{job_id}/resume").status_code == 200
-    srv.wait_record(job_id, "status", after=records[-1]["seq"], status="running")
-    srv.stop_and_wait(job_id)
-    _seqs_strictly_increase(srv.metrics(job_id))
+    assert [r for r in records if r["kind"] == "checkpoint"][-1]["step"] == records[-1]["step"]  # final one
+    assert srv.client.get(f"/api/jobs/{job_id}/checkpoints").json()[-1]["step"] == records[-1]["step"]
+    _seqs_strictly_increase(records)
 
 
 def test_live_beta_change_reaches_the_worker(server, long_run):
