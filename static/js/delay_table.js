@@ -7,7 +7,7 @@ import { formatInt, formatPercent, formatSteps } from './format.js';
 import { algoLabel } from './plots.js';
 import { effectiveDelay, shortId } from './runs.js';
 import { isTerminal, store } from './store.js';
-import { loadHistory } from './stream.js';
+import { isLoading, loadHistory } from './stream.js';
 
 const ALGO_ORDER = ['vd-ddpg', 'ddpg'];
 const MAX_GROUPS = 4;
@@ -117,7 +117,9 @@ function render() {
   if (loads.length) {
     Promise.all(loads).then(schedule);
   }
-  root.innerHTML = groups.length ? groups.map(([g, jobs]) => groupHtml(g, jobs)).join('')
+  // A group's table waits until every one of its jobs' records is in, so a cell never shows a partial figure.
+  const ready = groups.filter(([, jobs]) => jobs.every((j) => store.metrics.get(j.id)?.loaded && !isLoading(j.id)));
+  root.innerHTML = ready.length ? ready.map(([g, jobs]) => groupHtml(g, jobs)).join('')
     : '<p class="hint empty">No finished comparison yet. Launch several delays (e.g. 0, 16, 32) with both '
       + 'algorithms; the table appears when all of its jobs have ended.</p>';
 }

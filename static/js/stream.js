@@ -10,6 +10,10 @@ let sourceKey = '';
 const pending = new Map(); // job id -> records buffered until its history is in
 const loading = new Map(); // job id -> promise of its history load
 
+export function isLoading(id) {
+  return loading.has(id);
+}
+
 export function loadHistory(id) {
   if (loading.has(id)) return loading.get(id);
   const m = store.metricsOf(id);
