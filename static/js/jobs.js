@@ -100,7 +100,7 @@ function updateRow(row, job) {
   row.status.textContent = job.status;
   row.status.title = job.error ?? '';
   const badges = [];
-  if (job.group) {
+  if (job.group && !(isReadonly(job) && job.group === 'demo')) {
     const g = el('span', { class: 'badge group', text: shortId(job.group),
       title: `comparison ${job.group}` });
     g.style.background = groupColor(job.group);

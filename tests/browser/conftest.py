@@ -107,6 +107,23 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         stop_server(s)
 
 
+@pytest.fixture
+def make_server() -> Iterator[object]:
+    """Starts further servers (own data directory and settings) for one test; all stopped after it."""
+    started: list[Server] = []
+
+    def make(data_dir: Path, **kwargs: object) -> Server:
+        s = start_server(data_dir, **kwargs)
+        started.append(s)
+        return s
+
+    try:
+        yield make
+    finally:
+        for s in started:
+            stop_server(s)
+
+
 @pytest.fixture(scope="session")
 def browser_context() -> Iterator[object]:
     if not Path(CHROMIUM).exists():

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import time
 
 import numpy as np
@@ -203,3 +204,43 @@ def test_finished_comparison_fills_the_delay_table(server, page, artifacts):
     assert watch.errors() == []
     assert watch.external_requests() == []
     table.screenshot(path=str(artifacts / "delay-table.png"))
+
+
+def completed_vd_ddpg_job(server) -> dict:
+    """A finished VD-DDPG job of this session's server (the tests above leave some), else a new tiny one."""
+    done = [j for j in json.loads(server.get("/api/jobs"))
+            if j["status"] == "completed" and j["config"]["algo"] == "vd-ddpg"]
+    if done:
+        return done[0]
+    job = json.loads(server.post("/api/jobs", {"algo": "vd-ddpg", "env": "InvertedPendulum-v5", "steps": 300,
+                                               "collect_steps": 100, "pretrain_steps": 100, "max_length": 64,
+                                               "batch_size": 16, "eval_every": 0, "checkpoint_every": 0,
+                                               "log_every": 100}))
+    return wait_for(lambda: (j := json.loads(server.get(f"/api/jobs/{job['id']}")))["status"] == "completed" and j,
+                    120, "a tiny job to complete")
+
+
+def test_demo_run_is_read_only_and_shown_first_without_a_viewer(server, make_server, page, tmp_path):
+    pg, watch = page
+    job = completed_vd_ddpg_job(server)
+    run_dir = server.data_dir / "jobs" / job["id"]
+    assert (run_dir / "config.json").is_file()
+    shutil.copytree(run_dir, tmp_path / "demo" / "pendulum")
+    demo_server = make_server(tmp_path, extra_env={"VDFP_VIEWER": "0"})
+    pg.goto(demo_server.url + "/")
+    row = pg.locator("#job-list li[data-job='demo-pendulum']")
+    row.wait_for(timeout=15_000)
+    assert row.locator(".badge.demo").inner_text() == "read-only demo"
+    assert row.locator(".badge.group").count() == 0
+    assert row.locator(".job-actions button:visible").count() == 0
+    # A first visit plots the demo, explores it and probes its checkpoint.
+    assert row.locator(".job-plot").is_checked()
+    assert "focused" in row.get_attribute("class")
+    pg.wait_for_function("Number(document.getElementById('decomp-plot').dataset.revision || 0) >= 1",
+                         timeout=60_000)
+    wait_for(lambda: sum(curve_points(pg).values()) > 0, 15, "the demo's learning curve")
+    assert pg.locator("#live-beta-apply").is_disabled()
+    assert pg.locator("#probe-apply-clip").is_disabled()
+    assert pg.locator("#viewer-panel").is_hidden()  # no 3D view on this server
+    assert watch.errors() == []
+    assert watch.external_requests() == []
