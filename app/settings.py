@@ -59,6 +59,7 @@ class Settings:
     viewer_port: int = 8081
     viewer: bool = True
     stop_grace_s: float = 10.0
+    worker_nice: int = 10
     max_body_bytes: int = 64 * 1024
     max_comparison_jobs: int = 32
     poll_interval_s: float = 0.1
@@ -98,6 +99,7 @@ class Settings:
             viewer_port=_int("VDFP_VIEWER_PORT", 8081, low=0),
             viewer=os.environ.get("VDFP_VIEWER", "1").strip().lower() not in ("0", "off", "false", "no"),
             stop_grace_s=_float("VDFP_STOP_GRACE", 10.0),
+            worker_nice=min(19, _int("VDFP_WORKER_NICE", 10)),
             max_body_bytes=_int("VDFP_MAX_BODY", 64 * 1024, low=1024),
             max_comparison_jobs=_int("VDFP_MAX_COMPARISON_JOBS", 32, low=1),
             poll_interval_s=_float("VDFP_POLL_INTERVAL", 0.1, low=0.01),

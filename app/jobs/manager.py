@@ -302,6 +302,10 @@ class JobManager:
             self._update(row.id, status="failed", error=f"could not start the worker: {exc}",
                          finished=time.time())
             return
+        try:  # training is batch work: the server (API, SSE, probes) keeps priority over it
+            os.setpriority(os.PRIO_PROCESS, proc.pid, self.settings.worker_nice)
+        except OSError:
+            pass
         self._procs[row.id] = proc
         self.hub.set_active(row.id, True)
         self._update(row.id, status="running", pid=proc.pid, pid_start=_proc_start_time(proc.pid),

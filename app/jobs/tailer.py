@@ -12,6 +12,7 @@ import asyncio
 import bisect
 import json
 import os
+from array import array
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,7 @@ METRICS_FILE = "metrics.jsonl"
 
 
 class MetricsTail:
-    def __init__(self, run_dir: Path, keep: int = 4096):
+    def __init__(self, run_dir: Path, keep: int = 2048):
         self.path = Path(run_dir) / METRICS_FILE
         self.keep = keep
         self._reset()
@@ -30,8 +31,8 @@ class MetricsTail:
         self._partial = b""
         self._inode: int | None = None
         self.recent: list[dict[str, Any]] = []  # the newest records (between keep and 2 * keep of them)
-        self._seqs: list[int] = []
-        self._starts: list[int] = []  # byte offset of each record's line, parallel to _seqs
+        self._seqs = array("q")  # 16 bytes per record for the whole file: seq and byte offset of its line
+        self._starts = array("q")
         self.last_by_kind: dict[str, dict[str, Any]] = {}
         self.last_seq = 0
         self.max_step = 0

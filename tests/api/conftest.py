@@ -74,8 +74,10 @@ class Server:
         self.client = httpx.Client(base_url=self.url, timeout=30)
 
     def start(self) -> Server:
+        # Workers at the normal priority: on a machine shared with other test runs, nice 10 starves them.
         env = dict(os.environ, VDFP_DATA_DIR=str(self.data_dir), VDFP_REPO_DEMOS="0", VDFP_VIEWER="0",
-                   **self.env)
+                   VDFP_WORKER_NICE="0")
+        env.update(self.env)
         log = open(self.data_dir.parent / f"server-{self.data_dir.name}.log", "ab")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(self.port),
