@@ -60,3 +60,11 @@ def test_value_probe_caches_the_episode_and_recomputes_predictions(server, compl
     assert float(r.headers["server-timing"].split("dur=")[1]) < 1000
     r = server.client.post(url, json={"step": 150})
     assert r.status_code == 404 and r.json()["detail"][0]["loc"] == ["body", "step"]
+
+
+def test_a_finished_job_refuses_stop_resume_and_live_changes(server, completed_job):
+    job_id = completed_job["id"]
+    for method, path, body in [("POST", "/stop", None), ("POST", "/resume", None), ("PATCH", "", {"beta": 2.0})]:
+        r = server.client.request(method, f"/api/jobs/{job_id}{path}", json=body)
+        assert r.status_code == 409 and r.json()["detail"][0]["loc"] == ["path", "job_id"], (method, path)
+    assert server.job(job_id)["status"] == "completed"
