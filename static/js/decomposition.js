@@ -4,7 +4,7 @@
 // re-evaluates the predictions; requests are coalesced so that the newest slider value always wins.
 
 import { api, ApiError, listOf } from './api.js';
-import { formatInt, formatNumber, formatSteps } from './format.js';
+import { formatDuration, formatInt, formatNumber, formatSteps } from './format.js';
 import { algoColor, baseLayout, emptyLayout, loadPlotly, PLOT_CONFIG, withAlpha } from './plots.js';
 import { jobTitle } from './runs.js';
 import { isReadonly, store } from './store.js';
@@ -108,8 +108,10 @@ async function send(p) {
     timings.push({ what: 'probe', ms, request: t1 - t0, render: t2 - t1, paint: now - t2,
       withScatter: performance.now() - start });
     ui.plot.dataset.redrawMs = ms.toFixed(0);
-    setStatus(`Redrawn in ${formatInt(ms)} ms.`);
     const key = `${id}|${result.step}|${p.seed}`;
+    setStatus(key === state.episodeKey ? `Redrawn in ${formatDuration(ms / 1000, true)}.`
+      : `Episode run and drawn in ${formatDuration(ms / 1000, true)}; it is cached now${
+        result.predicted ? ', so moving c only redraws the predictions' : ''}.`);
     if (key !== state.episodeKey) {
       state.episodeKey = key;
       viewer.loadEpisode({ job: id, step: result.step, seed: p.seed, length: result.length });
@@ -201,8 +203,9 @@ async function draw(Plotly, r, p) {
     ['RMSE', formatNumber(s.rmse)], ['bias', formatNumber(s.bias)], ['correlation', formatNumber(s.corr, 2)],
     ['against', TARGET_LABEL[targetKey] ?? targetKey],
     ['episode return', formatNumber(r.return)], ['length', formatInt(r.length)],
-    ['c', r.clip === null || r.clip === undefined ? 'no clip' : formatNumber(r.clip)],
-    ['K', formatInt(r.samples)], ['checkpoint', `${formatSteps(r.step)} steps`],
+    ...(isVd ? [['c', r.clip === null || r.clip === undefined ? 'no clip' : formatNumber(r.clip)],
+      ['K', formatInt(r.samples)]] : []),
+    ['checkpoint', `${formatSteps(r.step)} steps`],
   ];
   ui.summary.replaceChildren(...items.map(([k, v]) => {
     const pair = document.createElement('div');
@@ -296,6 +299,12 @@ function onFocus() {
 
 function updateApplyButton() {
   const job = state.job ? store.jobs.get(state.job) : null;
+  // DDPG has no latent draws: c and K mean nothing for its critic.
+  const latent = !job || job.config?.algo !== 'ddpg';
+  ui.samples.disabled = !latent;
+  ui.noclip.disabled = !latent;
+  ui.clip.disabled = !latent || ui.noclip.checked;
+  ui.clip.title = latent ? '' : 'DDPG\'s critic has no latent draws';
   const ok = job && job.status === 'running' && job.config?.algo === 'vd-ddpg' && !isReadonly(job);
   ui.applyClip.disabled = !ok;
   ui.applyClip.title = ok ? 'Use this c for the job\'s training from its next update'
@@ -303,7 +312,7 @@ function updateApplyButton() {
 }
 
 function syncClipLabel() {
-  ui.clip.disabled = ui.noclip.checked;
+  ui.clip.disabled = ui.noclip.checked || ui.noclip.disabled;
   ui.clipOut.textContent = ui.noclip.checked ? 'no clip' : Number(ui.clip.value).toFixed(2);
 }
 

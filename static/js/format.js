@@ -29,8 +29,11 @@ export function formatNumber(x, digits = 3) {
   return trim(x.toPrecision(digits));
 }
 
-export function formatDuration(seconds) {
+/** Seconds in words; `fine` writes short times as "85 ms" or "1.3 s". */
+export function formatDuration(seconds, fine = false) {
   if (!Number.isFinite(seconds) || seconds < 0) return '–';
+  if (fine && seconds < 1) return `${Math.round(seconds * 1000)} ms`;
+  if (fine && seconds < 10) return `${seconds.toFixed(1)} s`;
   if (seconds < 60) return `${Math.round(seconds)} s`;
   if (seconds < 3600) {
     const m = Math.floor(seconds / 60);
