@@ -19,7 +19,7 @@ from .settings import Settings
 AUTH_LOC = ["header", "Authorization"]
 
 
-def require_write(request: Request, settings: Annotated[Settings, Depends(get_settings)]) -> None:
+async def require_write(request: Request, settings: Annotated[Settings, Depends(get_settings)]) -> None:
     if settings.token:
         scheme, _, given = request.headers.get("authorization", "").partition(" ")
         if scheme.lower() != "bearer" or not hmac.compare_digest(given.strip().encode(), settings.token.encode()):

@@ -1,4 +1,8 @@
-"""Shared concerns as FastAPI dependencies: the settings, the job manager, the metrics hub, the probe cache."""
+"""Shared concerns as FastAPI dependencies: the settings, the job manager, the metrics hub, the probe cache.
+
+``async def`` on purpose: FastAPI runs a plain ``def`` dependency in the threadpool, which cost more than the
+whole ``GET /api/jobs`` answer.
+"""
 
 from __future__ import annotations
 
@@ -10,17 +14,17 @@ from .probe_cache import ProbeCache
 from .settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_manager(request: Request) -> JobManager:
+async def get_manager(request: Request) -> JobManager:
     return request.app.state.manager
 
 
-def get_hub(request: Request) -> MetricsHub:
+async def get_hub(request: Request) -> MetricsHub:
     return request.app.state.hub
 
 
-def get_probe_cache(request: Request) -> ProbeCache:
+async def get_probe_cache(request: Request) -> ProbeCache:
     return request.app.state.probe_cache

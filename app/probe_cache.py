@@ -43,14 +43,14 @@ class ProbeCache:
         return entry
 
     def evaluate(self, job_id: str, step: int, ckpt_dir: Path, *, seed: int, clip: float | None, samples: int,
-                 noise_seed: int) -> tuple[dict[str, Any], float]:
-        """The probe's dict for that episode and settings, and the seconds it took."""
-        start = time.perf_counter()
+                 noise_seed: int) -> tuple[dict[str, Any], float, float]:
+        """The probe's dict for that episode and settings, the seconds it took and the CPU seconds it used."""
+        start, cpu_start = time.perf_counter(), time.thread_time()
         probe, lock = self._entry((job_id, step, str(ckpt_dir)), ckpt_dir)
         with lock:
             episode = probe.episode(seed)
             result = probe.evaluate(episode, clip=clip, samples=samples, noise_seed=noise_seed)
-        return result, time.perf_counter() - start
+        return result, time.perf_counter() - start, time.thread_time() - cpu_start
 
     def drop_job(self, job_id: str) -> None:
         with self._lock:

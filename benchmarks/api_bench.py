@@ -39,6 +39,13 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, max(0, round(q / 100 * (len(ordered) - 1))))]
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far."""
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    fields = stat[stat.rfind(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def rss_mb(pid: int) -> float:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
@@ -185,13 +192,16 @@ def main() -> int:
         url = f"/api/jobs/{probed}/value-probe"
         first = client.post(url, json={"clip": 0.2, "samples": 32})
         length = first.json()["length"]
-        server_ms = []
+        server_ms, cpu_ms = [], []
         for i in range(args.probe_clips):
             r = client.post(url, json={"clip": round(0.05 + 0.05 * i, 3), "samples": 32})
-            server_ms.append(float(r.headers["server-timing"].split("dur=")[1]))
+            timing = dict(part.strip().split(";dur=") for part in r.headers["server-timing"].split(","))
+            server_ms.append(float(timing["probe"]))
+            cpu_ms.append(float(timing["probe-cpu"]))
         p50, worst = percentile(server_ms, 50), max(server_ms)
-        print(f"probe: episode length {length}; first call {first.headers['server-timing']}; new clip: "
-              f"p50 {p50:.1f} ms, p95 {percentile(server_ms, 95):.1f} ms, max {worst:.1f} ms", flush=True)
+        print(f"probe: episode length {length}; first call {first.headers['server-timing']}; new clip (K=32): "
+              f"p50 {p50:.1f} ms, p95 {percentile(server_ms, 95):.1f} ms, max {worst:.1f} ms; its CPU time p50 "
+              f"{percentile(cpu_ms, 50):.1f} ms", flush=True)
         results.append(("probe, new clip, cached 1000-step episode (server p95)",
                         f"{percentile(server_ms, 95):.1f} ms <= 100 ms", percentile(server_ms, 95) <= 100))
 
@@ -204,11 +214,14 @@ def main() -> int:
                         percentile(lat_ms, 95) <= 500))
 
         # 2. GET /api/jobs under load, two jobs training.
+        cpu_before = cpu_seconds(server.pid)
         lat, errors = asyncio.run(list_load(port, args.clients, args.requests))
+        cpu_per_request = (cpu_seconds(server.pid) - cpu_before) / max(1, len(lat)) * 1000
         lat_ms = [x * 1000 for x in lat]
         print(f"GET /api/jobs, {args.clients} concurrent clients x {args.requests}: {len(lat_ms)} requests, "
               f"{errors} errors, p50 {percentile(lat_ms, 50):.1f} ms, p99 {percentile(lat_ms, 99):.1f} ms, "
-              f"max {max(lat_ms):.1f} ms", flush=True)
+              f"max {max(lat_ms):.1f} ms; server CPU {cpu_per_request:.2f} ms per request (SSE polling included)",
+              flush=True)
         results.append((f"GET /api/jobs, {args.clients} clients, 2 jobs training (p99, errors)",
                         f"{percentile(lat_ms, 99):.1f} ms <= 50 ms, {errors} errors",
                         percentile(lat_ms, 99) <= 50 and errors == 0))

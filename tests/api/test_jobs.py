@@ -57,7 +57,8 @@ def test_value_probe_caches_the_episode_and_recomputes_predictions(server, compl
     r = server.client.post(url, json={"clip": 1.0, "samples": 16, "seed": 1, "step": 300})
     again = r.json()
     assert again["reward"] == first["reward"] and again["clip"] == 1.0  # same episode, new predictions
-    assert float(r.headers["server-timing"].split("dur=")[1]) < 1000
+    timing = dict(part.strip().split(";dur=") for part in r.headers["server-timing"].split(","))
+    assert float(timing["probe"]) < 1000 and float(timing["probe-cpu"]) >= 0
     r = server.client.post(url, json={"step": 150})
     assert r.status_code == 404 and r.json()["detail"][0]["loc"] == ["body", "step"]
 
