@@ -16,6 +16,7 @@ their latest checkpoint with ``POST /api/jobs/{id}/resume``.
 from __future__ import annotations
 
 import asyncio
+import fcntl
 import json
 import logging
 import os
@@ -25,7 +26,7 @@ import sys
 import time
 import uuid
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from vdfp.config import TrainConfig
 
@@ -97,12 +98,20 @@ class JobManager:
         self._kill_at: dict[str, float] = {}
         self._progress_written: dict[str, tuple[float, int]] = {}
         self._shutting_down = False
+        self._lock: IO[str] | None = None
 
     # -- lifecycle ------------------------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Open the store, import the demo runs, reconcile what an earlier server left."""
+        """Take the data directory, open the store, import the demo runs, reconcile what an earlier server left."""
         self.settings.jobs_dir.mkdir(parents=True, exist_ok=True)
+        # One server per data directory: a second one would take the first one's workers for orphans.
+        self._lock = open(self.settings.data_dir / "server.lock", "a")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.close()
+            raise RuntimeError(f"another VDFP Lab server uses {self.settings.data_dir}") from None
         self.store.open()
         for row in self.store.rows.values():
             self.hub.register(row.id, row.run_dir)
@@ -132,6 +141,8 @@ class JobManager:
             proc.wait()
         self._reap()
         self.store.close()
+        if self._lock is not None:
+            self._lock.close()
 
     # -- reads ----------------------------------------------------------------------------------------------
 

@@ -1,4 +1,4 @@
-"""The pages and the read-only description routes."""
+"""The pages, the read-only description routes, and one server per data directory."""
 
 from __future__ import annotations
 
@@ -21,3 +21,14 @@ def test_envs_and_algorithms_describe_the_form(idle_server):
     algorithms = idle_server.client.get("/api/algorithms").json()
     assert algorithms["algorithms"] == ["vd-ddpg", "ddpg"] and algorithms["defaults"]["beta"] == 1000.0
     assert algorithms["fields"]["steps"]["exclusiveMinimum"] == 0
+
+
+def test_a_second_server_on_the_same_data_directory_refuses_to_start(idle_server, make_server):
+    second = make_server(idle_server.data_dir, VDFP_MAX_JOBS="0")
+    try:
+        second.start()
+    except AssertionError as exc:
+        assert "exited" in str(exc)
+    else:
+        raise AssertionError("a second server started on the same data directory")
+    assert idle_server.client.get("/api/health").status_code == 200

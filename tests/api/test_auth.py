@@ -30,3 +30,4 @@ def test_public_bind_without_token_refuses_mutations(make_server, tiny, tmp_path
     assert r.status_code == 403 and "VDFP_TOKEN" in r.json()["detail"][0]["msg"]
     assert srv.client.get("/api/jobs").status_code == 200
     assert srv.client.get("/api/health").json()["mutations_allowed"] is False
+
