@@ -40,6 +40,7 @@ ViewKey = Annotated[str, PathParam(pattern=VIEW_KEY.pattern, max_length=64, desc
 
 class ViewerAddress(BaseModel):
     running: bool
+    available: bool = Field(description="the same as `running`")
     host: str | None
     port: int | None
     url: str | None = Field(description="the viewer's page; a browser opening it gets a view of its own")
@@ -105,7 +106,8 @@ Viewer = Annotated[ViewerService, Depends(get_viewer)]
 
 @contextlib.asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Starts the viewer with the app, stops it with the app. A port in use leaves the app up without it."""
+    """Starts the viewer with the app, stops it with the app. An unbindable host leaves the app up without it
+    (a port in use: viser takes the next free one)."""
     settings: Settings = app.state.settings
     service = ViewerService()
     try:
@@ -126,8 +128,8 @@ async def viewer_address(request: Request,
     """The viewer's address; with ``view``, the page to embed for that view (see docs/viewer.md)."""
     service: ViewerService | None = getattr(request.app.state, "viewer", None)
     if service is None:
-        return ViewerAddress(running=False, host=None, port=None, url=None, view=view, view_url=None,
-                             fps=0.0).model_dump()
+        return ViewerAddress(running=False, available=False, host=None, port=None, url=None, view=view,
+                             view_url=None, fps=0.0).model_dump()
     return service.address(view, host=request.url.hostname)
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import re
+import socket
 import threading
 import time
 import warnings
@@ -51,6 +52,18 @@ class UnknownViewError(KeyError):
 def _refuse_share_url(verbose: bool = True) -> None:
     log.warning("3D view: a browser asked for a public share URL; refused (the view stays on this machine)")
     return None
+
+
+def check_host_bindable(host: str) -> None:
+    """``OSError`` if no socket can be bound on ``host`` (an address this machine does not have).
+
+    viser treats every bind error as a port in use and tries the next port, one after another, so an
+    unbindable host would hang start-up for minutes; a port in use is left to viser (it takes the next one).
+    """
+    infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.bind(address)
 
 
 def check_view_key(key: str) -> str:
@@ -153,12 +166,14 @@ class ViewerService:
         return self._server is not None
 
     def start(self, host: str = "127.0.0.1", port: int = 8081) -> None:
-        """Starts viser on ``host:port`` (port 0: any free port) and the clock thread."""
+        """Starts viser on ``host:port`` (port 0: any free port; a port in use: the next free one) and the
+        clock thread. ``OSError`` if ``host`` cannot be bound."""
         import viser
 
         with self._lock:
             if self._server is not None:
                 return
+            check_host_bindable(host)
             server = viser.ViserServer(host=host, port=port, verbose=False)
             # The share button asks a public relay for a URL; the view is meant to stay on this machine.
             server.gui.configure_theme(show_share_button=False, control_width="small")
@@ -205,8 +220,8 @@ class ViewerService:
         if view is not None:
             check_view_key(view)
         if self._server is None:
-            return {"running": False, "host": None, "port": None, "url": None, "view": view,
-                    "view_url": None, "fps": self.fps}
+            return {"running": False, "available": False, "host": None, "port": None, "url": None,
+                    "view": view, "view_url": None, "fps": self.fps}
         shown = host or self.host
         if shown in ("0.0.0.0", "::", ""):
             shown = "127.0.0.1"
@@ -214,8 +229,8 @@ class ViewerService:
             shown = f"[{shown}]"
         base = f"http://{shown}:{self.port}/"
         view_url = f"{base}?websocket=ws://{shown}:{self.port}/view/{view}" if view else None
-        return {"running": True, "host": self.host, "port": self.port, "url": base, "view": view,
-                "view_url": view_url, "fps": self.fps}
+        return {"running": True, "available": True, "host": self.host, "port": self.port, "url": base,
+                "view": view, "view_url": view_url, "fps": self.fps}
 
     # ---- views -----------------------------------------------------------------------------------------
     def _view(self, key: str) -> ViewState:

@@ -80,6 +80,21 @@ def test_bad_cursor_requests_get_a_4xx(api) -> None:
     assert api.get("/api/viewer", params={"view": "a/b"}).status_code == 422
 
 
+def test_an_unbindable_host_leaves_the_app_up_without_the_viewer(tmp_path) -> None:
+    import time
+
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    started = time.monotonic()
+    # 192.0.2.0/24 is TEST-NET-1: never an address of this machine.
+    with TestClient(create_app(Settings(data_dir=tmp_path, host="192.0.2.10", demo_dirs=()))) as client:
+        assert client.get("/api/viewer").json()["running"] is False
+    assert time.monotonic() - started < 20
+
+
 def test_without_the_viewer_the_routes_say_so(tmp_path) -> None:
     from fastapi.testclient import TestClient
 
