@@ -139,6 +139,13 @@ def first_paint(p, base: str, runs: int) -> None:
     print(f"  first-contentful-paint {summary([x for x in fcp if x == x])}")
 
 
+SLIDE = """(v) => {
+    const el = document.getElementById('probe-clip');
+    el.value = v;
+    el.dispatchEvent(new Event('input', { bubbles: true }));
+}"""
+
+
 def clip_slider(page, job: str, moves: int) -> None:
     page.locator(f"#job-list li[data-job='{job}'] .job-name").click()
     page.wait_for_function("Number(document.getElementById('decomp-plot').dataset.revision || 0) >= 1",
@@ -156,12 +163,16 @@ def clip_slider(page, job: str, moves: int) -> None:
     page.on("response", on_response)
     for v in values:
         n = page.evaluate("window.vdfp.timings.length")
-        page.fill("#probe-clip", v)
-        page.wait_for_function(f"window.vdfp.timings.length > {n}", timeout=30_000)
-        last = page.evaluate("window.vdfp.timings[window.vdfp.timings.length - 1]")
+        # One slider step as a drag or an arrow key makes it: the value changes and one input event fires.
+        page.evaluate(SLIDE, v)
+        answered = f"window.vdfp.timings.slice({n}).find(t => t.clip === {float(v)})"
+        page.wait_for_function(f"Boolean({answered})", timeout=30_000)
+        last = page.evaluate(answered)
         for k in parts:
             parts[k].append(last[k])
         page.wait_for_timeout(120)
+    if os.environ.get("BENCH_DEBUG"):
+        print(json.dumps(page.evaluate("window.vdfp.timings"))[:3000])
     print(f"c-slider move -> probe plot redrawn (ms; episode of {length} steps, K = 32; target <= 200)")
     print(f"  time plot painted       {summary(parts['ms'])}")
     print(f"  and the scatter too     {summary(parts['withScatter'])}")

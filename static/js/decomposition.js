@@ -17,7 +17,7 @@ const TARGET_LABEL = { mc_truncated: 'G^L_t (truncated MC)', mc_full: 'G_t (full
 const ui = {};
 const state = {
   job: null, steps: [], followLatest: true, result: null, inFlight: false, queued: null, timer: null,
-  inputAt: null, episodeKey: null, cursor: null, cursorFrame: null, rendering: false, downloads: new Map(),
+  inputAt: null, sending: null, episodeKey: null, cursor: null, cursorFrame: null, rendering: false, downloads: new Map(),
 };
 export const timings = []; // {what, ms}: input -> plot painted, for the benchmark
 
@@ -84,12 +84,22 @@ export function request({ debounce = 0 } = {}) {
   state.timer = setTimeout(() => send(params()), debounce);
 }
 
+function sameParams(a, b) {
+  return Boolean(a && b) && a.step === b.step && a.clip === b.clip && a.samples === b.samples && a.seed === b.seed;
+}
+
 async function send(p) {
   if (!state.job || p.step === null) return;
-  if (state.inFlight) { state.queued = p; return; }
+  if (state.inFlight) {
+    state.queued = sameParams(p, state.sending) ? null : p;
+    return;
+  }
   state.inFlight = true;
+  state.sending = p;
   const id = state.job;
   const t0 = performance.now();
+  const inputAt = state.inputAt; // the newest slider move that this request answers
+  state.inputAt = null;
   setStatus('computing…');
   if (!state.result) showNote('Running one episode of this checkpoint\'s policy…');
   try {
@@ -100,12 +110,11 @@ async function send(p) {
     const t2 = performance.now();
     await nextFrame(); // counted once painted
     const now = performance.now();
-    const start = state.inputAt ?? t0; // the newest slider move that this answer reflects
+    const start = inputAt ?? t0;
     const ms = now - start;
-    state.inputAt = null;
     await drawScatter(result, `${id}|${result.step}|${p.seed}`);
     await nextFrame();
-    timings.push({ what: 'probe', ms, request: t1 - t0, render: t2 - t1, paint: now - t2,
+    timings.push({ what: 'probe', clip: p.clip, ms, request: t1 - t0, render: t2 - t1, paint: now - t2,
       withScatter: performance.now() - start });
     ui.plot.dataset.redrawMs = ms.toFixed(0);
     const key = `${id}|${result.step}|${p.seed}`;
@@ -123,6 +132,7 @@ async function send(p) {
     }
   } finally {
     state.inFlight = false;
+    state.sending = null;
     if (state.queued) {
       const q = state.queued;
       state.queued = null;
