@@ -49,7 +49,20 @@ def find_checkpoint(run_dir: Path, step: int | None, loc: list[Any]) -> Any:
 
 
 def _files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.is_file() and not p.is_symlink())
+    try:
+        return sorted(p for p in folder.iterdir() if p.is_file() and not p.is_symlink())
+    except FileNotFoundError:
+        return []
+
+
+def _size(files: list[Path]) -> int:
+    total = 0
+    for path in files:
+        try:
+            total += path.stat().st_size
+        except FileNotFoundError:  # the worker drops older checkpoints' resume state as it goes
+            pass
+    return total
 
 
 @router.get("/jobs/{job_id}/checkpoints", response_model=list[CheckpointOut])
@@ -60,26 +73,37 @@ async def list_job_checkpoints(job_id: JobId, manager: Manager) -> list[Checkpoi
         folder = Path(ckpt.path)
         out.append(CheckpointOut(
             step=ckpt.step, path=os.path.relpath(folder, run_dir), meta=dict(ckpt.meta or {}),
-            size_bytes=sum(p.stat().st_size for p in _files(folder)),
+            size_bytes=_size(_files(folder)),
             download=f"/api/jobs/{job_id}/checkpoints/{ckpt.step}/download"))
     return out
 
 
-def _zip_folder(folder: Path, arc_root: str) -> str:
+def _zip_folder(folder: Path, arc_root: str) -> str | None:
+    """A temporary zip of the folder's files; None if the folder went away meanwhile."""
     fd, tmp = tempfile.mkstemp(prefix="vdfp-ckpt-", suffix=".zip")
+    written = 0
     with os.fdopen(fd, "wb") as raw, zipfile.ZipFile(raw, "w", zipfile.ZIP_STORED) as zf:
         for path in _files(folder):
-            zf.write(path, f"{arc_root}/{path.name}")
+            try:
+                zf.write(path, f"{arc_root}/{path.name}")
+                written += 1
+            except FileNotFoundError:  # resume state dropped by the worker while we read: weights stay
+                pass
+    if not written:
+        os.unlink(tmp)
+        return None
     return tmp
 
 
 @router.get("/jobs/{job_id}/checkpoints/{step}/download", response_class=FileResponse,
             responses={200: {"content": {"application/zip": {}}, "description": "the step folder as a zip"}})
 async def download_checkpoint(job_id: JobId, step: Step, manager: Manager) -> FileResponse:
-    """A zip (stored, not compressed) of ``ckpt/step_<N>/``: ``model.safetensors``, ``meta.json`` and the
-    resume state, under a folder ``step_<N>/``."""
+    """A zip (stored, not compressed) of ``ckpt/step_<N>/``: ``model.safetensors``, ``meta.json`` and, for the
+    latest checkpoint of a run, the resume state, under a folder ``step_<N>/``."""
     run_dir = Path(manager.get(job_id).run_dir)
     ckpt = await run_in_threadpool(find_checkpoint, run_dir, step, ["path", "step"])
     tmp = await run_in_threadpool(_zip_folder, Path(ckpt.path), f"step_{ckpt.step}")
+    if tmp is None:
+        raise field_error(404, ["path", "step"], f"checkpoint at step {step} was removed")
     return FileResponse(tmp, media_type="application/zip", filename=f"{job_id}-step_{ckpt.step}.zip",
                         background=BackgroundTask(os.unlink, tmp))

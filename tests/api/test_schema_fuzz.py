@@ -19,6 +19,7 @@ EXCLUDED = re.compile(r"^/api/(events|viewer)")
 
 def test_no_request_gets_a_server_error(idle_server):
     schema = schemathesis.openapi.from_url(f"{idle_server.url}/openapi.json")
+    jobs_before = len(idle_server.client.get("/api/jobs").json())
     tested = []
     for result in schema.get_all_operations():
         operation = result.ok()
@@ -35,4 +36,5 @@ def test_no_request_gets_a_server_error(idle_server):
         tested.append(f"{operation.method.upper()} {operation.path}")
     assert {"POST /api/jobs", "POST /api/comparisons", "PATCH /api/jobs/{job_id}",
             "POST /api/jobs/{job_id}/value-probe"} <= set(tested)
+    assert len(idle_server.client.get("/api/jobs").json()) > jobs_before  # valid requests got through too
     assert idle_server.client.get("/api/health").json()["jobs_running"] == 0
