@@ -11,8 +11,9 @@ import time
 import numpy as np
 import pytest
 
-# A comparison that trains in well under a minute on two shared cores.
-TINY = {"steps": "2000", "collect_steps": "200", "pretrain_steps": "300", "max_length": "64",
+# A comparison that trains fast on two shared cores; long enough (5000 steps) that the VD-DDPG job is still
+# running when beta is changed, even on a quiet machine; the test stops both jobs.
+TINY = {"steps": "5000", "collect_steps": "200", "pretrain_steps": "300", "max_length": "64",
         "batch_size": "16", "eval_every": "0", "checkpoint_every": "500", "log_every": "100"}
 
 pytestmark = pytest.mark.timeout(240)
@@ -72,7 +73,7 @@ def test_comparison_grows_live_stops_and_probe_follows_clip(server, page, artifa
     jobs = json.loads(server.get("/api/jobs"))
     assert {j["config"]["algo"] for j in jobs} == {"vd-ddpg", "ddpg"}
     assert len({j["group"] for j in jobs}) == 1 and jobs[0]["group"]
-    assert all(j["config"]["delay"] == 16 and j["config"]["steps"] == 2000 for j in jobs)
+    assert all(j["config"]["delay"] == 16 and j["config"]["steps"] == 5000 for j in jobs)
     assert pg.locator("#job-list .badge.group").count() == 2
     by_algo = {j["config"]["algo"]: j["id"] for j in jobs}
 
