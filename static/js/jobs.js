@@ -127,7 +127,8 @@ function updateRow(row, job) {
   if (job.status === 'running' && sps > 0) {
     parts.push(`${formatInt(sps)} steps/s`);
     const eta = Number.isFinite(p.eta_s) ? p.eta_s : (total - step) / sps;
-    parts.push(`ETA ${formatDuration(eta)}`);
+    // Whole minutes beyond 90 s: an ETA is an estimate, and the row stays on one line.
+    parts.push(`ETA ${formatDuration(eta >= 90 && eta < 3600 ? Math.round(eta / 60) * 60 : eta)}`);
   }
   row.progress.textContent = parts.join(' · ');
 
