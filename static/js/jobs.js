@@ -131,6 +131,7 @@ function updateRow(row, job) {
     parts.push(`ETA ${formatDuration(eta >= 90 && eta < 3600 ? Math.round(eta / 60) * 60 : eta)}`);
   }
   row.progress.textContent = parts.join(' · ');
+  row.progress.title = row.progress.textContent;
 
   // A failed run says why (the first line of the service's message); an action's own error wins.
   if (!row.message.dataset.fromAction) {
