@@ -19,10 +19,8 @@ import asyncio
 import fcntl
 import json
 import logging
-import os
 import signal
 import subprocess
-import sys
 import time
 import uuid
 from pathlib import Path
@@ -30,14 +28,14 @@ from typing import IO, Any
 
 from vdfp.config import TrainConfig
 
-from ..settings import REPO_ROOT, Settings
+from ..settings import Settings
 from .demo import find_demo_runs
 from .store import JobRow, JobStore
-from .tailer import METRICS_FILE, MetricsHub
+from .tailer import MetricsHub
+from .worker import has_run, log_tail, proc_start_time, resumable_checkpoint, signal_group, spawn_worker
 
 log = logging.getLogger("vdfp.app.jobs")
 
-WORKER_LOG = "worker.log"
 PROGRESS_WRITE_INTERVAL_S = 1.0
 TICK_S = 0.1
 
@@ -48,45 +46,6 @@ class JobNotFound(LookupError):
 
 class JobConflict(RuntimeError):
     """The request does not fit the job's state (HTTP 409)."""
-
-
-def _proc_start_time(pid: int) -> str | None:
-    """The kernel's start time of ``pid`` (field 22 of /proc/pid/stat), or None if gone or a zombie."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rfind(")") + 2:].split()
-    if fields[0] in ("Z", "X"):
-        return None
-    return fields[19]
-
-
-def _signal_group(pid: int, sig: int) -> None:
-    try:
-        os.killpg(pid, sig)  # start_new_session: the worker leads its own process group
-    except (ProcessLookupError, PermissionError):
-        pass
-
-
-def _log_tail(run_dir: Path, lines: int = 8) -> str:
-    try:
-        with open(run_dir / WORKER_LOG, "rb") as f:
-            f.seek(max(0, f.seek(0, 2) - 4096))
-            text = f.read().decode("utf-8", "replace")
-    except OSError:
-        return ""
-    return "\n".join(text.strip().splitlines()[-lines:])
-
-
-def _has_run(run_dir: Path) -> bool:
-    return (run_dir / METRICS_FILE).exists()
-
-
-def _resumable_checkpoint(run_dir: Path) -> Any:
-    from vdfp.checkpoint import latest_checkpoint
-
-    return latest_checkpoint(run_dir, resumable=True)
 
 
 class JobManager:
@@ -130,13 +89,13 @@ class JobManager:
         """SIGTERM every worker (each writes a final checkpoint), wait the grace period, then SIGKILL."""
         self._shutting_down = True
         for pid in [p.pid for p in self._procs.values()]:
-            _signal_group(pid, signal.SIGTERM)
+            signal_group(pid, signal.SIGTERM)
         deadline = time.monotonic() + self.settings.stop_grace_s
         while self._procs and time.monotonic() < deadline:
             self._reap()
             await asyncio.sleep(0.05)
         for proc in self._procs.values():
-            _signal_group(proc.pid, signal.SIGKILL)
+            signal_group(proc.pid, signal.SIGKILL)
         for proc in self._procs.values():
             proc.wait()
         self._reap()
@@ -190,7 +149,7 @@ class JobManager:
         proc = self._procs.get(job_id)
         if proc is None:
             raise JobConflict(f"job {job_id} has no worker process")
-        _signal_group(proc.pid, signal.SIGTERM)
+        signal_group(proc.pid, signal.SIGTERM)
         self._kill_at[job_id] = time.monotonic() + self.settings.stop_grace_s
         return self._update(job_id, status="stopping")
 
@@ -199,7 +158,7 @@ class JobManager:
         if row.status not in ("stopped", "interrupted", "failed"):
             raise JobConflict(
                 f"job {job_id} is {row.status}; only stopped, interrupted or failed jobs can be resumed")
-        if _has_run(Path(row.run_dir)) and _resumable_checkpoint(Path(row.run_dir)) is None:
+        if has_run(Path(row.run_dir)) and resumable_checkpoint(Path(row.run_dir)) is None:
             raise JobConflict(f"job {job_id} has no resumable checkpoint (it ended before its first one)")
         row = self._update(job_id, status="queued", resume=True, error=None, exit_code=None, finished=None)
         self._start_queued()
@@ -244,7 +203,7 @@ class JobManager:
         for job_id, kill_at in list(self._kill_at.items()):
             if now >= kill_at and job_id in self._procs:
                 log.warning("job %s ignored SIGTERM for %.0f s; SIGKILL", job_id, self.settings.stop_grace_s)
-                _signal_group(self._procs[job_id].pid, signal.SIGKILL)
+                signal_group(self._procs[job_id].pid, signal.SIGKILL)
                 del self._kill_at[job_id]
         self._start_queued()
         for job_id in list(self._procs):
@@ -279,7 +238,7 @@ class JobManager:
             status = "failed"
             how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
             error = f"worker {how}"
-            detail = _log_tail(Path(row.run_dir))
+            detail = log_tail(Path(row.run_dir))
             if detail:
                 error += ": " + detail
         self._update(job_id, status=status, exit_code=code, error=error, finished=time.time(), pid=None,
@@ -297,29 +256,15 @@ class JobManager:
             self._spawn(row)
 
     def _spawn(self, row: JobRow) -> None:
-        run_dir = Path(row.run_dir)
-        cmd = [sys.executable, "-m", "vdfp", "train", "--config", str(run_dir / "config.json"),
-               "--out", str(run_dir), "--no-progress"]
-        if _has_run(run_dir):  # a job that ran before continues from its latest checkpoint
-            cmd.append("--resume")
-        env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-                   PYTHONUNBUFFERED="1")
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT), env.get("PYTHONPATH")) if p)
         try:
-            with open(run_dir / WORKER_LOG, "ab") as worker_log:
-                proc = subprocess.Popen(cmd, cwd=run_dir, env=env, stdin=subprocess.DEVNULL, stdout=worker_log,
-                                        stderr=subprocess.STDOUT, start_new_session=True, close_fds=True)
+            proc = spawn_worker(Path(row.run_dir), nice=self.settings.worker_nice)
         except OSError as exc:
             self._update(row.id, status="failed", error=f"could not start the worker: {exc}",
                          finished=time.time())
             return
-        try:  # training is batch work: the server (API, SSE, probes) keeps priority over it
-            os.setpriority(os.PRIO_PROCESS, proc.pid, self.settings.worker_nice)
-        except OSError:
-            pass
         self._procs[row.id] = proc
         self.hub.set_active(row.id, True)
-        self._update(row.id, status="running", pid=proc.pid, pid_start=_proc_start_time(proc.pid),
+        self._update(row.id, status="running", pid=proc.pid, pid_start=proc_start_time(proc.pid),
                      started=time.time(), finished=None, attempts=row.attempts + 1)
 
     def _progress_fields(self, row: JobRow) -> dict[str, Any]:
@@ -342,16 +287,16 @@ class JobManager:
 
     def _reconcile(self) -> None:
         stale = [r for r in self.store.rows.values() if r.status in ("running", "stopping")]
-        alive = [r for r in stale if r.pid and r.pid_start and _proc_start_time(r.pid) == r.pid_start]
+        alive = [r for r in stale if r.pid and r.pid_start and proc_start_time(r.pid) == r.pid_start]
         for row in alive:
             log.warning("job %s: worker %d outlived the previous server; stopping it", row.id, row.pid)
-            _signal_group(row.pid, signal.SIGTERM)
+            signal_group(row.pid, signal.SIGTERM)
         deadline = time.monotonic() + self.settings.stop_grace_s
-        while time.monotonic() < deadline and any(_proc_start_time(r.pid) == r.pid_start for r in alive):
+        while time.monotonic() < deadline and any(proc_start_time(r.pid) == r.pid_start for r in alive):
             time.sleep(0.05)
         for row in alive:
-            if _proc_start_time(row.pid) == row.pid_start:
-                _signal_group(row.pid, signal.SIGKILL)
+            if proc_start_time(row.pid) == row.pid_start:
+                signal_group(row.pid, signal.SIGKILL)
         for row in stale:
             tail = self.hub.tail(row.id)
             tail.poll()
