@@ -124,10 +124,12 @@ def test_live_beta_change_reaches_the_worker(server, long_run):
     assert server.client.patch(f"/api/jobs/{job_id}", json={"beta": 2.0}).status_code == 409
 
 
-def test_a_worker_ignoring_sigterm_is_killed_after_the_grace_period(make_server, long_run):
+def test_a_worker_ignoring_sigterm_is_killed_and_the_queue_moves_on(make_server, long_run, tiny):
     srv = make_server(VDFP_MAX_JOBS="1", VDFP_STOP_GRACE="1").start()
     job_id = srv.create(**long_run)["id"]
+    waiting = srv.create(**tiny)["id"]
     srv.wait_record(job_id, "status", status="running")
+    assert srv.job(waiting)["status"] == "queued"  # one slot, taken
     pid = srv.worker_pid(job_id)
     os.kill(pid, signal.SIGSTOP)  # a hung worker: SIGTERM stays pending, only SIGKILL ends it
     try:
@@ -137,3 +139,4 @@ def test_a_worker_ignoring_sigterm_is_killed_after_the_grace_period(make_server,
         if _alive(pid):
             os.kill(pid, signal.SIGCONT)
     assert job["status"] == "stopped" and job["exit_code"] == -signal.SIGKILL
+    assert srv.wait_status(waiting, ("running", "completed"), timeout=10)["attempts"] == 1  # the freed slot
