@@ -160,6 +160,8 @@ def main() -> int:
     parser.add_argument("--clients", type=int, default=100)
     parser.add_argument("--requests", type=int, default=20, help="GET /api/jobs per client")
     parser.add_argument("--probe-clips", type=int, default=20)
+    parser.add_argument("--only", nargs="*", choices=("probe", "latency", "list", "memory"),
+                        default=["probe", "latency", "list", "memory"], help="parts to run")
     args = parser.parse_args()
 
     data_dir = Path(tempfile.mkdtemp(prefix="vdfp-bench-")) / "data"
@@ -180,59 +182,24 @@ def main() -> int:
                 return False
 
         wait_for(up, 60, "the server")
-        probed = client.post("/api/jobs", json=PROBED).json()["id"]
+        probed = client.post("/api/jobs", json=PROBED).json()["id"] if "probe" in args.only else None
         training = [client.post("/api/jobs", json={**TRAINING, "seed": s}).json()["id"] for s in (0, 1)]
-        wait_for(lambda: client.get(f"/api/jobs/{probed}").json()["status"] == "completed", 180, "the probed job")
+        if probed:
+            wait_for(lambda: client.get(f"/api/jobs/{probed}").json()["status"] == "completed", 180,
+                     "the probed job")
         wait_for(lambda: all(client.get(f"/api/jobs/{j}").json()["progress"]["step"] > 100 for j in training),
                  60, "two jobs training")
         print(f"server pid {server.pid}, jobs training: {training}, probed: {probed}; "
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", flush=True)
 
-        # 3. value probe: the first call runs the 1000-step episode, the next ones only the predictions.
-        url = f"/api/jobs/{probed}/value-probe"
-        first = client.post(url, json={"clip": 0.2, "samples": 32})
-        length = first.json()["length"]
-        server_ms, cpu_ms = [], []
-        for i in range(args.probe_clips):
-            r = client.post(url, json={"clip": round(0.05 + 0.05 * i, 3), "samples": 32})
-            timing = dict(part.strip().split(";dur=") for part in r.headers["server-timing"].split(","))
-            server_ms.append(float(timing["probe"]))
-            cpu_ms.append(float(timing["probe-cpu"]))
-        p50, worst = percentile(server_ms, 50), max(server_ms)
-        print(f"probe: episode length {length}; first call {first.headers['server-timing']}; new clip (K=32): "
-              f"p50 {p50:.1f} ms, p95 {percentile(server_ms, 95):.1f} ms, max {worst:.1f} ms; its CPU time p50 "
-              f"{percentile(cpu_ms, 50):.1f} ms", flush=True)
-        results.append(("probe, new clip, cached 1000-step episode (server p95)",
-                        f"{percentile(server_ms, 95):.1f} ms <= 100 ms", percentile(server_ms, 95) <= 100))
-
-        # 1. worker -> SSE client latency.
-        lat = asyncio.run(sse_latency(base, training[0], args.latency_seconds))
-        lat_ms = [x * 1000 for x in lat]
-        print(f"SSE latency over {len(lat_ms)} live records: p50 {percentile(lat_ms, 50):.0f} ms, "
-              f"p95 {percentile(lat_ms, 95):.0f} ms, max {max(lat_ms):.0f} ms", flush=True)
-        results.append(("metric written -> SSE client (p95)", f"{percentile(lat_ms, 95):.0f} ms <= 500 ms",
-                        percentile(lat_ms, 95) <= 500))
-
-        # 2. GET /api/jobs under load, two jobs training.
-        cpu_before = cpu_seconds(server.pid)
-        lat, errors = asyncio.run(list_load(port, args.clients, args.requests))
-        cpu_per_request = (cpu_seconds(server.pid) - cpu_before) / max(1, len(lat)) * 1000
-        lat_ms = [x * 1000 for x in lat]
-        print(f"GET /api/jobs, {args.clients} concurrent clients x {args.requests}: {len(lat_ms)} requests, "
-              f"{errors} errors, p50 {percentile(lat_ms, 50):.1f} ms, p99 {percentile(lat_ms, 99):.1f} ms, "
-              f"max {max(lat_ms):.1f} ms; server CPU {cpu_per_request:.2f} ms per request (SSE polling included)",
-              flush=True)
-        results.append((f"GET /api/jobs, {args.clients} clients, 2 jobs training (p99, errors)",
-                        f"{percentile(lat_ms, 99):.1f} ms <= 50 ms, {errors} errors",
-                        percentile(lat_ms, 99) <= 50 and errors == 0))
-
-        # 4. 50 SSE clients on one job: server memory.
-        samples, events = asyncio.run(sse_memory(base, training[0], server.pid, 50, args.sse_seconds))
-        growth = max(samples) - samples[0]
-        print(f"50 SSE clients for {args.sse_seconds:.0f} s: {events} events delivered; server RSS "
-              f"{' '.join(f'{s:.1f}' for s in samples)} MB; growth {growth:.1f} MB", flush=True)
-        results.append((f"50 SSE clients, {args.sse_seconds:.0f} s (RSS growth)",
-                        f"{growth:.1f} MB <= {MEMORY_BOUND_MB:.0f} MB", growth <= MEMORY_BOUND_MB))
+        if "probe" in args.only:
+            results.append(bench_probe(client, probed, args.probe_clips))
+        if "latency" in args.only:
+            results.append(bench_latency(base, training[0], args.latency_seconds))
+        if "list" in args.only:
+            results.append(bench_list(port, server.pid, args.clients, args.requests))
+        if "memory" in args.only:
+            results.append(bench_memory(base, training[0], server.pid, args.sse_seconds))
         for job_id in training:
             client.post(f"/api/jobs/{job_id}/stop")
     finally:
@@ -245,6 +212,57 @@ def main() -> int:
     print(f"\nload average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (other processes included)")
     print("\n".join(f"{'ok ' if ok else 'MISS'} {name}: {figure}" for name, figure, ok in results))
     return 0 if all(ok for _, _, ok in results) else 1
+
+
+def bench_probe(client: httpx.Client, probed: str, clips: int) -> tuple[str, str, bool]:
+    """Value probe: the first call runs the 1000-step episode, the next ones only the predictions."""
+    url = f"/api/jobs/{probed}/value-probe"
+    first = client.post(url, json={"clip": 0.2, "samples": 32})
+    length = first.json()["length"]
+    server_ms, cpu_ms = [], []
+    for i in range(clips):
+        r = client.post(url, json={"clip": round(0.05 + 0.05 * i, 3), "samples": 32})
+        timing = dict(part.strip().split(";dur=") for part in r.headers["server-timing"].split(","))
+        server_ms.append(float(timing["probe"]))
+        cpu_ms.append(float(timing["probe-cpu"]))
+    p95 = percentile(server_ms, 95)
+    print(f"probe: episode length {length}; first call {first.headers['server-timing']}; new clip (K=32): "
+          f"p50 {percentile(server_ms, 50):.1f} ms, p95 {p95:.1f} ms, max {max(server_ms):.1f} ms; its CPU "
+          f"time p50 {percentile(cpu_ms, 50):.1f} ms", flush=True)
+    return "probe, new clip, cached 1000-step episode (server p95)", f"{p95:.1f} ms <= 100 ms", p95 <= 100
+
+
+def bench_latency(base: str, job_id: str, seconds: float) -> tuple[str, str, bool]:
+    """Metric written by the worker -> received by an SSE client."""
+    lat_ms = [x * 1000 for x in asyncio.run(sse_latency(base, job_id, seconds))]
+    p95 = percentile(lat_ms, 95)
+    print(f"SSE latency over {len(lat_ms)} live records: p50 {percentile(lat_ms, 50):.0f} ms, "
+          f"p95 {p95:.0f} ms, max {max(lat_ms):.0f} ms", flush=True)
+    return "metric written -> SSE client (p95)", f"{p95:.0f} ms <= 500 ms", p95 <= 500
+
+
+def bench_list(port: int, server_pid: int, clients: int, requests: int) -> tuple[str, str, bool]:
+    """``GET /api/jobs`` under ``clients`` concurrent clients while two jobs train."""
+    cpu_before = cpu_seconds(server_pid)
+    lat, errors = asyncio.run(list_load(port, clients, requests))
+    cpu_per_request = (cpu_seconds(server_pid) - cpu_before) / max(1, len(lat)) * 1000
+    lat_ms = [x * 1000 for x in lat]
+    p99 = percentile(lat_ms, 99)
+    print(f"GET /api/jobs, {clients} concurrent clients x {requests}: {len(lat_ms)} requests, {errors} errors, "
+          f"p50 {percentile(lat_ms, 50):.1f} ms, p99 {p99:.1f} ms, max {max(lat_ms):.1f} ms; server CPU "
+          f"{cpu_per_request:.2f} ms per request (SSE polling included)", flush=True)
+    return (f"GET /api/jobs, {clients} clients, 2 jobs training (p99, errors)",
+            f"{p99:.1f} ms <= 50 ms, {errors} errors", p99 <= 50 and errors == 0)
+
+
+def bench_memory(base: str, job_id: str, server_pid: int, seconds: float) -> tuple[str, str, bool]:
+    """50 SSE clients on one running job: the server's RSS."""
+    samples, events = asyncio.run(sse_memory(base, job_id, server_pid, 50, seconds))
+    growth = max(samples) - samples[0]
+    print(f"50 SSE clients for {seconds:.0f} s: {events} events delivered; server RSS "
+          f"{' '.join(f'{s:.1f}' for s in samples)} MB; growth {growth:.1f} MB", flush=True)
+    return (f"50 SSE clients, {seconds:.0f} s (RSS growth)", f"{growth:.1f} MB <= {MEMORY_BOUND_MB:.0f} MB",
+            growth <= MEMORY_BOUND_MB)
 
 
 if __name__ == "__main__":
