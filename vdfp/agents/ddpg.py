@@ -16,7 +16,7 @@ from ..config import TrainConfig
 from ..networks import Actor, Critic
 from ..replay import Replay
 from .meter import LossMeter
-from .vd_ddpg import adam
+from .vd_ddpg import adam, ascend_actor
 
 
 class DDPG:
@@ -72,10 +72,7 @@ class DDPG:
     def update_actor(self, obs: torch.Tensor) -> float:
         """Ascend Q(s, pi(s)) (Eq. 2); only the actor's weights receive gradients."""
         objective = self.critic(obs, self.actor(obs)).mean()
-        grads = torch.autograd.grad(-objective, list(self.actor.parameters()))
-        for param, grad in zip(self.actor.parameters(), grads):
-            param.grad = grad
-        self.actor_optim.step()
+        ascend_actor(objective, self.actor, self.actor_optim)
         return self.losses.add(actor_objective=objective.item())["actor_objective"]
 
     @torch.no_grad()

@@ -33,6 +33,15 @@ def adam(params, lr: float) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, fused=True)
 
 
+def ascend_actor(objective: torch.Tensor, actor: torch.nn.Module, optim: torch.optim.Optimizer) -> None:
+    """One Adam step of the actor up ``objective``. Only the actor's parameters are inputs of the backward pass,
+    so no weight gradient of the critic's networks is computed (they would be discarded anyway)."""
+    params = list(actor.parameters())
+    for param, grad in zip(params, torch.autograd.grad(-objective, params)):
+        param.grad = grad
+    optim.step()
+
+
 @dataclass
 class _TargetBatches:
     """Representations m = f(tau) for the coming VAE batches, computed in one pass after a return update."""
@@ -191,9 +200,5 @@ class VDDDPG:
         action = self.actor(obs)
         eps = clipped_noise((obs.shape[0], self.config.z_dim), self.clip)
         objective = self.predict_return(torch.cat([obs, action], dim=1), eps).mean()
-        # Only the actor's parameters are inputs, so no weight gradient of the decoder or U is computed.
-        grads = torch.autograd.grad(-objective, list(self.actor.parameters()))
-        for param, grad in zip(self.actor.parameters(), grads):
-            param.grad = grad
-        self.actor_optim.step()
+        ascend_actor(objective, self.actor, self.actor_optim)
         return self.losses.add(actor_objective=objective.item())["actor_objective"]
