@@ -2,9 +2,10 @@
 
 Usage: .venv/bin/python scripts/make_demo.py RUN_DIR [RUN_DIR ...]
 
-Each demo keeps the run's config.json, metrics.jsonl and log.txt, and its last checkpoint with the weights only
-(the replay and optimiser state stay behind: a demo is for looking at, not for resuming). ``manifest.json`` lists
-for each demo the exact command that trained it, steps, seed, returns and versions.
+Each demo keeps the run's config.json, metrics.jsonl and log.txt, and one checkpoint, weights only: the saved
+checkpoint with the best deterministic evaluation (the replay and optimiser state stay behind: a demo is for
+looking at, not for resuming). ``manifest.json`` lists for each demo the exact command that trained it, steps,
+seed, returns and versions.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vdfp.checkpoint import META, MODEL, latest_checkpoint, read_meta
+from vdfp.checkpoint import META, MODEL, list_checkpoints, read_meta
 from vdfp.config import TrainConfig
 from vdfp.run_folder import read_metrics
 
@@ -40,7 +41,9 @@ def make_demo(run_dir: Path) -> dict:
     records = read_metrics(run_dir)
     if not records or records[-1].get("status") != "completed":
         raise SystemExit(f"{run_dir}: not a completed run")
-    ckpt = latest_checkpoint(run_dir)
+    evals = {r["step"]: r["return"] for r in records if r["kind"] == "eval"}
+    # The saved checkpoint whose deterministic evaluation was best (the newest when none was evaluated).
+    ckpt = max(list_checkpoints(run_dir), key=lambda c: (evals.get(c.step, float("-inf")), c.step))
     meta = read_meta(ckpt.path)
     name = run_dir.name
     target = DEMO / name
@@ -53,13 +56,12 @@ def make_demo(run_dir: Path) -> dict:
     (target / "ckpt" / ckpt.path.name / META).write_text(json.dumps(meta, indent=1))
     read_meta(target / "ckpt" / ckpt.path.name)  # verifies the copy
     episodes = [r["return"] for r in records if r["kind"] == "episode"]
-    evals = [(r["step"], r["return"]) for r in records if r["kind"] == "eval"]
     return {
         "name": name, "algo": config.algo, "env": config.env, "delay_mode": config.delay_mode,
-        "delay": config.delay, "steps": ckpt.step, "seed": config.seed,
+        "delay": config.delay, "trained_steps": config.steps, "checkpoint_step": ckpt.step, "seed": config.seed,
         "command": command(config, f"runs/{name}"),
         "last_10_training_returns_mean": float(np.mean(episodes[-10:])) if episodes else None,
-        "eval_returns": evals, "best_eval_return": max((v for _, v in evals), default=None),
+        "checkpoint_eval_return": evals.get(ckpt.step), "eval_returns": sorted(evals.items()),
         "versions": meta["versions"],
     }
 
@@ -72,10 +74,11 @@ def main(argv: list[str]) -> int:
     for arg in argv:
         entry = make_demo(Path(arg))
         by_name[entry["name"]] = entry
-        print(f"{entry['name']}: step {entry['steps']}, best eval {entry['best_eval_return']}")
+        print(f"{entry['name']}: checkpoint {entry['checkpoint_step']}, eval {entry['checkpoint_eval_return']}")
     manifest["demos"] = sorted(by_name.values(), key=lambda d: d["name"])
     manifest["note"] = ("Trained by the project's own CLI (commands below) on a 2-core CPU machine, one torch thread; "
-                        "checkpoints hold weights only. Returns are of the original reward.")
+                        "each demo keeps the saved checkpoint with the best deterministic evaluation, weights only. "
+                        "Returns are of the original reward (eval: mean of 5 deterministic episodes).")
     manifest_path.write_text(json.dumps(manifest, indent=1))
     total = sum(p.stat().st_size for p in DEMO.rglob("*") if p.is_file())
     print(f"checkpoints/demo: {total / 1e6:.2f} MB")
