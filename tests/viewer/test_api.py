@@ -12,7 +12,8 @@ JOB = "demo-pend"
 def test_the_address_points_at_a_running_viewer_on_loopback(api) -> None:
     body = api.get("/api/viewer", params={"view": "tab-1"}).json()
     assert body["running"] and body["host"] == "127.0.0.1" and body["port"] > 0
-    assert body["view_url"] == f"http://testserver:{body['port']}/?websocket=ws://testserver:{body['port']}/view/tab-1"
+    port = body["port"]
+    assert body["view_url"] == f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/view/tab-1"
     assert api.get("/api/viewer").json()["view_url"] is None
 
 
