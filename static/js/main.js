@@ -31,13 +31,16 @@ async function refreshJobs() {
   }
 }
 
-/** On a first visit: plot the demo and running jobs, explore the first VD-DDPG one. */
+/** On a first visit: plot the demo and running jobs, explore a VD-DDPG one, under a reward delay if there is
+ * one (the paper's showcase: HalfCheetah with sparse d=32 among the shipped demos). */
 function chooseDefaults() {
   const jobs = store.order.map((id) => store.jobs.get(id));
   const pick = jobs.filter((j) => isReadonly(j) || j.status === 'running').slice(0, 10);
   for (const j of pick) store.selected.add(j.id);
   store.emit('selection', {});
-  const focus = pick.find((j) => j.config?.algo === 'vd-ddpg') ?? pick[0] ?? jobs[0];
+  const vd = pick.filter((j) => j.config?.algo === 'vd-ddpg');
+  const delayed = vd.find((j) => j.config?.delay_mode !== 'none' && j.config?.delay > 0);
+  const focus = delayed ?? vd[0] ?? pick[0] ?? jobs[0];
   if (focus) store.setFocus(focus.id);
 }
 
