@@ -11,9 +11,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -21,8 +19,7 @@ from typing import Any
 
 import httpx
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
+from live_server import free_port, start_uvicorn, stop_uvicorn, wait_for
 
 # Seconds, not minutes: 300 steps of InvertedPendulum with tiny schedules, a checkpoint every 100 steps.
 TINY: dict[str, Any] = {
@@ -31,23 +28,6 @@ TINY: dict[str, Any] = {
 }
 # Runs until stopped (a checkpoint every 100 steps, so one exists within seconds).
 LONG: dict[str, Any] = {**TINY, "steps": 1_000_000}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(predicate: Callable[[], Any], timeout: float, what: str, interval: float = 0.1) -> Any:
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(interval)
 
 
 def _worker_pids(data_dir: Path) -> list[int]:
@@ -75,34 +55,15 @@ class Server:
 
     def start(self) -> Server:
         # Workers at the normal priority: on a machine shared with other test runs, nice 10 starves them.
-        env = dict(os.environ, VDFP_DATA_DIR=str(self.data_dir), VDFP_REPO_DEMOS="0", VDFP_VIEWER="0",
-                   VDFP_WORKER_NICE="0")
-        env.update(self.env)
-        log = open(self.data_dir.parent / f"server-{self.data_dir.name}.log", "ab")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(self.port),
-             "--log-level", "warning"], cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
-        log.close()
-
-        def up() -> bool:
-            assert self.proc.poll() is None, f"server exited with {self.proc.returncode}; see {log.name}"
-            try:
-                return self.client.get("/api/health", timeout=2).status_code == 200
-            except httpx.HTTPError:
-                return False
-
-        wait_for(up, 60, "the server to answer /api/health", interval=0.2)
+        env = {"VDFP_REPO_DEMOS": "0", "VDFP_VIEWER": "0", "VDFP_WORKER_NICE": "0", **self.env}
+        self.proc, _ = start_uvicorn(self.data_dir, self.data_dir.parent / f"server-{self.data_dir.name}.log", env,
+                                     port=self.port)
         return self
 
     def stop(self, sig: int = signal.SIGTERM, timeout: float = 30) -> int | None:
         if self.proc is None:
             return None
-        self.proc.send_signal(sig)
-        try:
-            code = self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            code = self.proc.wait()
+        code = stop_uvicorn(self.proc, sig, timeout)
         self.proc = None
         return code
 
