@@ -9,12 +9,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import socket
 import subprocess
-import sys
 import tempfile
-import time
 import urllib.request
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -22,6 +18,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 import pytest
+from live_server import free_port, start_uvicorn, stop_uvicorn
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts"
@@ -31,12 +28,6 @@ CHROMIUM_ARGS = [
     "--disable-component-update", "--disable-sync", "--disable-quic", "--no-first-run",
 ]
 LOCAL_HOSTS = {"127.0.0.1"}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -59,43 +50,16 @@ class Server:
 
 
 def start_server(data_dir: Path, max_jobs: int = 2, extra_env: dict[str, str] | None = None) -> Server:
-    port, viewer_port = free_port(), free_port()
     log = data_dir / "server.log"
-    env = {**os.environ, "VDFP_DATA_DIR": str(data_dir), "VDFP_MAX_JOBS": str(max_jobs),
-           "VDFP_VIEWER_PORT": str(viewer_port), "VDFP_REPO_DEMOS": "0", "OMP_NUM_THREADS": "1",
-           "PYTHONPATH": str(REPO), **(extra_env or {})}
-    with open(log, "wb") as out:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(port),
-             "--log-level", "warning"],
-            cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
-    server = Server(f"http://127.0.0.1:{port}", data_dir, proc, log)
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            server.get("/api/health")
-            return server
-        except OSError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                stop_server(server)
-                raise RuntimeError(f"server did not start:\n{log.read_text()[-3000:]}") from None
-            time.sleep(0.2)
+    env = {"VDFP_MAX_JOBS": str(max_jobs), "VDFP_VIEWER_PORT": str(free_port()), "VDFP_REPO_DEMOS": "0",
+           "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO), **(extra_env or {})}
+    proc, url = start_uvicorn(data_dir, log, env)
+    return Server(url, data_dir, proc, log)
 
 
 def stop_server(server: Server) -> None:
     """SIGTERM lets the app stop its workers (each writes a final checkpoint); then the whole group goes."""
-    proc = server.process
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            pass
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    proc.wait(timeout=10)
+    stop_uvicorn(server.process)
 
 
 @pytest.fixture(scope="session")

@@ -6,10 +6,10 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import time
 
 import numpy as np
 import pytest
+from live_server import wait_for
 
 # A comparison that trains fast on two shared cores; long enough (5000 steps) that the VD-DDPG job is still
 # running when beta is changed, even on a quiet machine; the test stops both jobs.
@@ -23,17 +23,6 @@ def curve_points(pg) -> dict[str, int]:
     """Points of each legend trace of the learning-curve chart, by name."""
     return pg.evaluate("""() => Object.fromEntries((document.getElementById('curves-plot').data || [])
         .filter(t => t.showlegend !== false).map(t => [t.name, t.x.length]))""")
-
-
-def wait_for(predicate, timeout: float, what: str, interval: float = 0.25):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:.0f}s waiting for {what}")
-        time.sleep(interval)
 
 
 def probe_band(pg) -> dict[str, list[float]]:

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from live_server import start_uvicorn, stop_uvicorn
 
 from app.viewer import ViewerService
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def random_qpos(env_id: str, steps: int = 60, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -76,42 +74,15 @@ def api(demo_dir, tmp_path_factory):
     """A real uvicorn server (job service + viewer on a free port) with the demo job ``demo-pend``; an httpx
     client on it."""
     import shutil
-    import socket
-    import subprocess
-    import sys
-    import time
 
     import httpx
 
     data_dir = tmp_path_factory.mktemp("data")
     shutil.copytree(demo_dir, data_dir / "demo")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = dict(os.environ, VDFP_DATA_DIR=str(data_dir), VDFP_VIEWER_PORT="0", VDFP_MAX_JOBS="1",
-               VDFP_REPO_DEMOS="0")
-    log = open(data_dir.parent / f"server-{data_dir.name}.log", "ab")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port",
-                             str(port), "--log-level", "warning"], cwd=REPO, env=env, stdout=log,
-                            stderr=subprocess.STDOUT)
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60)
+    env = {"VDFP_VIEWER_PORT": "0", "VDFP_MAX_JOBS": "1", "VDFP_REPO_DEMOS": "0"}
+    proc, url = start_uvicorn(data_dir, data_dir.parent / f"server-{data_dir.name}.log", env)
     try:
-        deadline = time.time() + 60
-        while True:
-            assert proc.poll() is None, f"server exited with {proc.returncode}; see {log.name}"
-            try:
-                if client.get("/api/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            assert time.time() < deadline, "the server did not answer /api/health"
-            time.sleep(0.2)
-        yield client
+        with httpx.Client(base_url=url, timeout=60) as client:
+            yield client
     finally:
-        client.close()
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
+        stop_uvicorn(proc)
