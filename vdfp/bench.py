@@ -87,7 +87,8 @@ def bench_parts(trainer: Trainer, repeats: int) -> dict[str, float]:
     return {name: 1e3 * _best_of(fn, repeats, 20) for name, fn in parts.items()}
 
 
-def bench_replay_bytes(max_length: int = 256) -> int:
+def bench_replay_bytes() -> int:
+    """Bytes of a 100k-step replay; segments are gathered at sampling time, so L does not enter."""
     from .replay import Replay
 
     obs_dim, action_dim = 18, 6  # HalfCheetah / Walker2d with the time feature

@@ -118,10 +118,10 @@ def build_config(args: argparse.Namespace, parser: argparse.ArgumentParser) -> T
 class _Progress:
     """A tqdm bar: steps, steps/s, last episode return, ETA."""
 
-    def __init__(self, total: int, initial: int):
+    def __init__(self, total: int):
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, mininterval=0.5)
+        self.bar = tqdm(total=total, unit="step", dynamic_ncols=True, mininterval=0.5)
         self.last_return: float | None = None
 
     def on_record(self, record: dict[str, Any]) -> None:
@@ -163,7 +163,7 @@ def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if args.no_progress:
             trainer = Trainer(config, out, resume=args.resume)
         else:
-            progress = _Progress(config.steps, 0)
+            progress = _Progress(config.steps)
             trainer = Trainer(config, out, resume=args.resume, on_record=progress.on_record)
             progress.bar.update(trainer.step)
     except CheckpointError as e:

@@ -45,7 +45,7 @@ class Episode:
         return float(self.rewards.sum())
 
 
-def run_episode(agent: Agent, config: TrainConfig, seed: int, max_steps: int | None = None) -> Episode:
+def run_episode(agent: Agent, config: TrainConfig, seed: int) -> Episode:
     """One episode of the deterministic policy under the run's reward setting."""
     env = make_env(config.env, config.delay_mode, config.delay, config.time_feature, seed=None)
     obs, _ = env.reset(seed=seed)
@@ -62,7 +62,7 @@ def run_episode(agent: Agent, config: TrainConfig, seed: int, max_steps: int | N
         obs, delivered, terminated, truncated, info = env.step(to_env_action(action, low, high))
         rows["rewards"].append(info["original_reward"])
         rows["delivered"].append(delivered)
-        if terminated or truncated or (max_steps is not None and len(rows["rewards"]) >= max_steps):
+        if terminated or truncated:
             break
     rows["qpos"].append(data.qpos.copy())
     rows["qvel"].append(data.qvel.copy())

@@ -43,9 +43,10 @@ class Replay:
         self.terminated[i] = terminated
         self.size_total += 1
         if episode_over:
-            self._close_episode()
+            self.close_episode()
 
-    def _close_episode(self) -> None:
+    def close_episode(self) -> None:
+        """Mark the steps since the last episode end as one finished episode (their segments become sampleable)."""
         start, end = max(self._episode_start, self.oldest), self.size_total
         idx = np.arange(start, end) % self.capacity
         self.episode_end[idx] = end

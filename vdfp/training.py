@@ -85,7 +85,7 @@ class Trainer:
         info = latest_checkpoint(self.run.path, resumable=True)
         if info is None:
             raise FileNotFoundError(f"{self.run.path}: no resumable checkpoint to resume from")
-        self.agent, saved_config, _ = load_agent(info.path, algo=self.config.algo, env=self.config.env)
+        self.agent, _, _ = load_agent(info.path, algo=self.config.algo, env=self.config.env)
         loop = load_training_state(info.path, self.agent, self.replay)
         self.step, self.episode = loop["step"], loop["episode"]
         self.rng.bit_generator.state = loop["rng"]
@@ -93,7 +93,7 @@ class Trainer:
         # The interrupted episode cannot be continued (the simulator state is not saved); its steps stay in the
         # replay as a truncated episode and training goes on with a fresh one.
         if self.replay.size_total > self.replay.closed:
-            self.replay._close_episode()
+            self.replay.close_episode()
         self.run.log(f"resume from {info.path.name} at step {self.step}")
 
     # ---- records ----
@@ -110,7 +110,7 @@ class Trainer:
             if old.step != info.step:
                 drop_training_state(old)
         self.emit("checkpoint", path=str(info.path.relative_to(self.run.path)))
-        if self.config.probe_every == 0 and self.config.algo in ("vd-ddpg", "ddpg"):
+        if self.config.probe_every == 0:
             self.value_record()
 
     def value_record(self) -> None:

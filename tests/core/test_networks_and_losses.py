@@ -41,12 +41,16 @@ def test_representation_shapes_and_aggregation(length, group):
     assert f(torch.randn(5, length, OBS + ACT)).shape == (5, 100)
 
 
-def test_representation_pads_with_zeros_equal_to_shorter_inputs_padded():
-    f = TrajectoryRepresentation(OBS + ACT, 64)
-    x = torch.randn(1, 64, OBS + ACT)
-    x[:, 10:] = 0
-    y = x.clone()
-    assert torch.equal(f(x), f(y))
+def test_aggregation_maps_each_group_of_k_consecutive_pairs_to_one_row():
+    f = TrajectoryRepresentation(OBS + ACT, 256)
+    x = torch.randn(2, 256, OBS + ACT)
+    captured = {}
+    f.convs[0].register_forward_pre_hook(lambda module, inputs: captured.update(rows=inputs[0]))
+    f(x)
+    rows = captured["rows"]  # [B, D, 64] as the convolutions see it
+    for r in (0, 17, 63):
+        group = x[:, 4 * r: 4 * r + 4, :].reshape(2, -1)  # pairs 4r .. 4r+3, concatenated
+        torch.testing.assert_close(rows[:, :, r], torch.relu(f.aggregate(group)))
 
 
 def test_highway_joint_is_a_sigmoid_gate_between_transform_and_carry():

@@ -120,13 +120,8 @@ def test_no_half_written_checkpoint_is_listed(vd_run, tmp_path):
 
 def test_resume_continues_step_count_replay_and_seq(tmp_path):
     config = tiny(steps=300, checkpoint_every=0, eval_every=0)
-    seen = {}
-
-    def stop_at_150(trainer):
-        seen["replay"] = trainer.replay.size_total
-
     trainer = Trainer(config, tmp_path)
-    status = trainer.train(should_stop=lambda: trainer.step >= 150, on_step=stop_at_150)
+    status = trainer.train(should_stop=lambda: trainer.step >= 150)
     trainer.close()
     assert status == "stopped"
     records = read_metrics(tmp_path)
@@ -136,7 +131,7 @@ def test_resume_continues_step_count_replay_and_seq(tmp_path):
 
     resumed = Trainer(config, tmp_path, resume=True)
     assert resumed.step == 150 and resumed.replay.size_total == 150
-    np.testing.assert_array_equal(resumed.replay.obs[:150], Trainer_replay_obs(tmp_path)[:150])
+    np.testing.assert_array_equal(resumed.replay.obs[:150], saved_replay_obs(tmp_path)[:150])
     assert resumed.train() == "completed"
     resumed.close()
     after = read_metrics(tmp_path, after=last_seq)
@@ -145,7 +140,7 @@ def test_resume_continues_step_count_replay_and_seq(tmp_path):
     assert steps == [200, 300]
 
 
-def Trainer_replay_obs(folder):
+def saved_replay_obs(folder):
     from safetensors.torch import load_file
 
     return load_file(str(latest_checkpoint(folder, resumable=True).path / "state.safetensors"))["replay.obs"].numpy()
