@@ -90,10 +90,11 @@ def test_server_restart_mid_run_ends_interrupted_and_resume_continues(make_serve
     job = srv.job(job_id)
     assert job["status"] == "interrupted" and not _alive(worker)
     last = srv.metrics(job_id)[-1]
+    # The latest checkpoint before resuming (the resumed worker soon writes newer ones).
+    latest = srv.client.get(f"/api/jobs/{job_id}/checkpoints").json()[-1]["step"]
     assert srv.client.post(f"/api/jobs/{job_id}/resume").status_code == 200
     resumed = srv.wait_record(job_id, "status", after=last["seq"], status="running")
-    ckpt_steps = [c["step"] for c in srv.client.get(f"/api/jobs/{job_id}/checkpoints").json()]
-    assert resumed["step"] == ckpt_steps[-1]
+    assert resumed["step"] == latest
 
     # A clean shutdown: the worker writes a final checkpoint, and the job is interrupted after the restart.
     assert srv.stop(signal.SIGTERM) in (0, -signal.SIGTERM)  # uvicorn re-raises the signal it handled
